@@ -1,0 +1,62 @@
+"""Concentration sensor model, thesis sec. 3.4.1 (eq. 3.23).
+
+A reading is ``v = C(theta_true, p) + eps`` with ``eps ~ N(0, sigma^2)`` and
+``sigma = C / alpha``: a constant signal-to-noise ratio ``alpha^2`` (thesis:
+1000). The random generator is always injected, so runs are reproducible.
+
+The weights of the estimator (3.24) and the information matrix (3.29) use
+``1/sigma``; with ``sigma = v/alpha`` a near-zero reading would get an unbounded
+weight. :func:`weight_sigma` therefore adds an absolute sensor floor in
+quadrature, ``sigma = sqrt((c/alpha)^2 + sigma_floor^2)`` -- the standard
+"relative + absolute" noise model of a real gas sensor. Above about
+``alpha * sigma_floor`` it is the thesis' model; below it the weight saturates at
+``1/sigma_floor``, so readings far outside the puff carry (correctly) almost no
+information. See docs/numerics.md for the choice of the default floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Sensor noise settings.
+
+    Attributes:
+        snr: alpha^2, the squared signal-to-noise ratio (thesis: 1000).
+        sigma_floor_kg_m3: absolute noise floor [kg/m^3] used for weights (not added to
+            the simulated noise unless ``simulate_floor``).
+        simulate_floor: also add the floor's noise when simulating readings.
+    """
+
+    snr: float = 1000.0
+    sigma_floor_kg_m3: float = 1e-6
+    simulate_floor: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.snr > 0.0:
+            raise ValueError(f"snr must be > 0, got {self.snr}")
+        if not self.sigma_floor_kg_m3 > 0.0:
+            raise ValueError(f"sigma_floor_kg_m3 must be > 0, got {self.sigma_floor_kg_m3}")
+
+    @property
+    def alpha(self) -> float:
+        """Signal-to-noise ratio alpha = sqrt(snr)."""
+        return float(np.sqrt(self.snr))
+
+    def weight_sigma(self, c: ArrayLike) -> NDArray[np.float64]:
+        """Standard deviation [kg/m^3] used to weight a reading or prediction ``c``."""
+        c = np.abs(np.asarray(c, dtype=float))
+        return np.sqrt((c / self.alpha) ** 2 + self.sigma_floor_kg_m3**2)
+
+    def simulate(self, c_true: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
+        """Noisy readings for true concentrations ``c_true`` (eq. 3.23), clipped at 0."""
+        c = np.asarray(c_true, dtype=float)
+        sigma = c / self.alpha
+        if self.simulate_floor:
+            sigma = np.sqrt(sigma**2 + self.sigma_floor_kg_m3**2)
+        return np.maximum(c + sigma * rng.standard_normal(c.shape), 0.0)

@@ -1,0 +1,50 @@
+"""Benchmark suite behind ``skyplume bench`` (document layout: DESIGN.md 2.5).
+
+SECTIONS maps a top-level key of BENCH.json to ``(module, function)``; the
+function takes ``quick: bool, progress: bool`` and returns that section's dict.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import platform
+from typing import Any
+
+SECTIONS: dict[str, tuple[str, str]] = {}
+
+
+def timing_stats(samples_s: list[float]) -> dict[str, float]:
+    """``{median, p95, max}`` of a list of durations in seconds."""
+    import numpy as np
+
+    arr = np.asarray(samples_s, dtype=float)
+    return {
+        "median": float(np.median(arr)),
+        "p95": float(np.percentile(arr, 95)),
+        "max": float(arr.max()),
+        "n": int(arr.size),
+    }
+
+
+def machine_info() -> dict[str, Any]:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version()}
+
+
+def run_all(*, quick: bool, only: list[str] | None = None, progress: bool = True) -> dict[str, Any]:
+    doc: dict[str, Any] = {"machine": machine_info(), "quick": quick}
+    for key, (module_name, func_name) in SECTIONS.items():
+        if only and key not in only:
+            continue
+        func = getattr(importlib.import_module(module_name), func_name)
+        doc[key] = func(quick=quick, progress=progress)
+    return doc

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``skyplume`` console script (see skyplume.cli)."""

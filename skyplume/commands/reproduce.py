@@ -1,0 +1,36 @@
+"""``skyplume reproduce FIGURE``: rerun one of the thesis' experiments."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+from skyplume.cli import CliError
+from skyplume.reproduce import FIGURES
+
+HELP = "rerun a thesis experiment; writes a PNG plot and JSON/CSV of the curves"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("figure", metavar="FIGURE", help=f"one of: {', '.join(FIGURES)}")
+    p.add_argument("--runs", type=int, default=None, help="number of runs (default: the figure's)")
+    p.add_argument("--seed", type=int, default=0, help="base random seed")
+    p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (patrol)")
+    p.add_argument("--seeds", type=int, default=None, help="number of plant-noise seeds (patrol)")
+    p.add_argument("--out", type=Path, default=Path("docs/results"), help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.figure not in FIGURES:
+        raise CliError(f"unknown FIGURE {args.figure!r}; choose one of {', '.join(FIGURES)}")
+    if args.runs is not None and args.runs < 1:
+        raise CliError("--runs must be >= 1")
+    module_name, func_name = FIGURES[args.figure]
+    func = getattr(importlib.import_module(module_name), func_name)
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = func(args)
+    for path in written:
+        print(path)
+    return 0

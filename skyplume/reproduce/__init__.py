@@ -1,0 +1,10 @@
+"""Reproductions of the thesis' figures (``skyplume reproduce``).
+
+FIGURES maps a figure name to ``(module, function)``; the function takes the
+parsed CLI namespace (``runs``, ``seed``, ``out``, ``no_progress``, ...) and
+returns the list of files it wrote.
+"""
+
+from __future__ import annotations
+
+FIGURES: dict[str, tuple[str, str]] = {}
