@@ -1,0 +1,722 @@
+"""Waypoint design NLP (3.31): minimize Psi(M_ext + eta I) under vehicle dynamics.
+
+:func:`design_waypoints` computes, for one vehicle (Option 1, individual) or
+several vehicles of any kinds together (Option 2, joint; the caller decides by
+what it passes), ``N = n_w + extra`` waypoints per vehicle such that the
+criterion (A/D/E, :mod:`agents.design.criteria`) of the extended normalized
+information matrix (:mod:`agents.design.information`) is minimal, subject to
+
+* the Euler dynamics (2.24)/(2.28) with step ``dt_m`` (3.31b), multiple
+  shooting: the states ``x^1..x^N`` and inputs ``u^0..u^(N-1)`` are variables,
+  ``x^(k+1) = x^k + dt_m f(x^k, u^k)`` are equality constraints;
+* the domain box incl. ``z_min`` and the velocity limits on every state
+  ``x^1..x^N`` (3.31d), the input limits (3.31e).
+
+Waypoint ``k = 1..N`` is the position of ``x^k`` at time ``t_start + k dt_m``;
+``x^0`` is the given initial state at ``t_start``. The caller uses the first
+``n_w``; the ``extra`` ones guarantee that a feasible continuation exists.
+
+Speed: one CasADi/IPOPT solver is built per structure (vehicle kinds,
+``N``, criterion, puff constants) and cached; everything that changes between
+calls (theta_bar, scale, past information, initial states, t_start, dt_m,
+sensor alpha and floor, eta, fixed-wing speed) is an NLP parameter. Variable
+bounds are passed per call. The initial guess is the best of a few cheap
+feasible candidate trajectories (straight to the predicted puff centre, to
+offset points around it, along fixed headings, the previous design shifted)
+scored by the exact criterion in numpy; joint guesses are chosen greedily
+vehicle by vehicle. IPOPT uses the exact Hessian (SX graph) and MUMPS.
+
+Failures never raise: a non-converged or infeasible IPOPT result is replaced by
+the best feasible candidate (or the IPOPT iterate when it is feasible and
+better), with ``success=False`` and a message. Invalid INPUTS raise ValueError
+naming the field.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from agents.design.criteria import E_POWER, check_criterion, criterion_casadi, log_det
+from agents.design.information import (
+    SCALE_FLOORS,
+    default_scale,
+    information_matrix,
+    weighted_sensitivities,
+)
+from agents.model.puff import N_THETA, PuffConstants, concentration_casadi
+from agents.model.sensor import SensorModel
+from agents.vehicles.models import FixedWingSpec, QuadrotorSpec, VehicleSpec, simulate_euler
+
+logger = logging.getLogger(__name__)
+
+_SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_FEAS_TOL = 1e-5  # [m, m/s]: accepted bound/dynamics violation of a returned design
+
+
+@dataclass(frozen=True)
+class DesignSettings:
+    """Options of the design NLP (3.31).
+
+    Attributes:
+        criterion: "D" (default, scale-invariant), "A" or "E".
+        n_w: waypoints per vehicle used by the caller (>= 1).
+        extra: additional waypoints computed for a feasible continuation (>= 0).
+        dt_m_s: time between waypoints = sensing interval Delta t_m [s].
+        eta: regularization eta of (3.31a), added to the diagonal of the
+            NORMALIZED information matrix (one weighted reading inside the puff
+            contributes ~alpha^2 = 1e3 to it).
+        x_bounds_m: domain box (min, max) in x [m] (Table 3.1: F = 500).
+        y_bounds_m: domain box in y [m].
+        z_bounds_m: altitude (z_min, z_max) [m] (Table 3.1: 5 and 50).
+        scale_floors: floors of the theta normalization (kg, m^2/s, m, m, m, s).
+        max_iter: IPOPT iteration limit.
+        tol: IPOPT convergence tolerance.
+        acceptable_tol: IPOPT "acceptable" tolerance (stops after
+            ``acceptable_iter`` acceptable iterates).
+        acceptable_iter: see ``acceptable_tol``.
+        max_wall_time_s: IPOPT wall-time limit per solve [s].
+        hessian: "exact" or "limited-memory" (L-BFGS) Hessian in IPOPT.
+        n_starts: NLP solves from the best distinct candidate guesses (>= 1);
+            the best result is returned.
+        e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
+    """
+
+    criterion: str = "D"
+    n_w: int = 4
+    extra: int = 2
+    dt_m_s: float = 2.0
+    eta: float = 1e-6
+    x_bounds_m: tuple[float, float] = (-500.0, 500.0)
+    y_bounds_m: tuple[float, float] = (-500.0, 500.0)
+    z_bounds_m: tuple[float, float] = (5.0, 50.0)
+    scale_floors: tuple[float, ...] = SCALE_FLOORS
+    max_iter: int = 200
+    tol: float = 1e-6
+    acceptable_tol: float = 1e-4
+    acceptable_iter: int = 5
+    max_wall_time_s: float = 10.0
+    hessian: Literal["exact", "limited-memory"] = "exact"
+    n_starts: int = 1
+    e_power: int = E_POWER
+
+    def __post_init__(self) -> None:
+        check_criterion(self.criterion)
+        if not isinstance(self.n_w, int) or self.n_w < 1:
+            raise ValueError(f"n_w must be an integer >= 1, got {self.n_w!r}")
+        if not isinstance(self.extra, int) or self.extra < 0:
+            raise ValueError(f"extra must be an integer >= 0, got {self.extra!r}")
+        if not (math.isfinite(self.dt_m_s) and self.dt_m_s > 0.0):
+            raise ValueError(f"dt_m_s must be > 0, got {self.dt_m_s!r}")
+        if not (math.isfinite(self.eta) and self.eta >= 0.0):
+            raise ValueError(f"eta must be >= 0, got {self.eta!r}")
+        for name in ("x_bounds_m", "y_bounds_m", "z_bounds_m"):
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"{name} must be finite (min, max) with min < max, got "
+                                 f"{getattr(self, name)!r}")
+        if len(self.scale_floors) != N_THETA or min(self.scale_floors) <= 0.0:
+            raise ValueError(f"scale_floors must be 6 positive numbers, got {self.scale_floors!r}")
+        for name in ("max_iter", "acceptable_iter", "n_starts"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        for name in ("tol", "acceptable_tol", "max_wall_time_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if self.hessian not in ("exact", "limited-memory"):
+            raise ValueError(f"hessian must be 'exact' or 'limited-memory', got {self.hessian!r}")
+        if self.e_power < 1 or self.e_power & (self.e_power - 1):
+            raise ValueError(f"e_power must be a power of two, got {self.e_power!r}")
+
+    @property
+    def n_steps(self) -> int:
+        """N = n_w + extra, the number of computed waypoints per vehicle."""
+        return self.n_w + self.extra
+
+    def position_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Lower/upper bounds of (x, y, z) [m]."""
+        lo = np.array([self.x_bounds_m[0], self.y_bounds_m[0], self.z_bounds_m[0]])
+        hi = np.array([self.x_bounds_m[1], self.y_bounds_m[1], self.z_bounds_m[1]])
+        return lo, hi
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleDesignInput:
+    """One vehicle of the design problem.
+
+    Attributes:
+        spec: motion model and limits (:class:`QuadrotorSpec` / :class:`FixedWingSpec`).
+        state: initial state x^0 (6,) at ``t_start`` in the spec's layout.
+    """
+
+    spec: VehicleSpec
+    state: NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """Outcome of :func:`design_waypoints`.
+
+    Attributes:
+        waypoints: per vehicle, (N, 4) array of (x, y, z, t) [m, s]; the caller
+            uses the first ``n_w`` rows.
+        states: per vehicle, (N + 1, 6) states incl. the initial one (row 0),
+            re-simulated with the Euler model from ``controls``.
+        controls: per vehicle, (N, n_u) inputs.
+        success: IPOPT converged and the design is feasible.
+        status: IPOPT return status (or "not_solved").
+        message: human-readable summary (why a fallback was used, ...).
+        iterations: IPOPT iterations (summed over starts).
+        solve_time_s: IPOPT's own wall time (summed over starts) [s].
+        objective: criterion Psi(M_ext + eta I) of the returned design (exact, numpy).
+        log_det: log det(M_ext + eta I), normalized theta.
+        scale: normalization used (6,).
+        information: M_ext + eta I of the returned design (normalized, 6x6).
+    """
+
+    waypoints: list[NDArray[np.float64]]
+    states: list[NDArray[np.float64]]
+    controls: list[NDArray[np.float64]]
+    success: bool
+    status: str
+    message: str
+    iterations: int
+    solve_time_s: float
+    objective: float
+    log_det: float
+    scale: NDArray[np.float64]
+    information: NDArray[np.float64] = field(repr=False)
+
+
+# ---------------------------------------------------------------------------
+# NLP construction (cached per structure)
+
+
+@dataclass
+class _Nlp:
+    solver: Any
+    kinds: tuple[str, ...]
+    n_steps: int
+    n_params: int
+    var_slices: list[tuple[slice, slice]]  # per vehicle: (controls, states) in w
+    n_w_vars: int
+    n_g: int
+
+
+_CACHE: OrderedDict[tuple[Any, ...], _Nlp] = OrderedDict()
+_CACHE_SIZE = 32
+
+
+def clear_cache() -> None:
+    """Drop all cached NLP solvers (they are rebuilt on demand)."""
+    _CACHE.clear()
+
+
+def _spec_template(kind: str) -> VehicleSpec:
+    return QuadrotorSpec() if kind == "quadrotor" else FixedWingSpec()
+
+
+def _n_model_params(kind: str) -> int:
+    return 1 if kind == "fixed_wing" else 0
+
+
+def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: PuffConstants,
+               settings: DesignSettings) -> _Nlp:
+    n_common = 2 * N_THETA + N_THETA * N_THETA + 6  # theta, scale, M_past, eta, t, dt, a, fl
+    n_params = n_common + sum(6 + _n_model_params(k) for k in kinds)
+    par = ca.SX.sym("p", n_params)
+    theta = par[0:6]
+    scale = par[6:12]
+    m_past = ca.reshape(par[12:48], 6, 6)
+    eta, t_start, dt, alpha, floor = (par[48 + i] for i in range(5))
+    # par[53] reserved (keeps the layout stable); unused
+    offset = n_common
+
+    th_sym = ca.SX.sym("th", N_THETA)
+    pt_sym = ca.SX.sym("pt", 4)
+    c_expr = concentration_casadi(th_sym, pt_sym, consts)
+    dc_expr = ca.jacobian(c_expr, th_sym)
+    puff = ca.Function("puff", [th_sym, pt_sym], [c_expr, dc_expr])
+
+    w_parts: list[Any] = []
+    g_parts: list[Any] = []
+    rows: list[Any] = []
+    var_slices: list[tuple[slice, slice]] = []
+    n_w_vars = 0
+    for kind in kinds:
+        spec = _spec_template(kind)
+        x0 = par[offset:offset + 6]
+        offset += 6
+        mp = None
+        if _n_model_params(kind):
+            mp = par[offset:offset + _n_model_params(kind)]
+            offset += _n_model_params(kind)
+        u = ca.SX.sym("u", spec.n_u, n_steps)
+        x = ca.SX.sym("x", 6, n_steps)
+        w_parts += [ca.vec(u), ca.vec(x)]
+        cu = slice(n_w_vars, n_w_vars + spec.n_u * n_steps)
+        cx = slice(cu.stop, cu.stop + 6 * n_steps)
+        var_slices.append((cu, cx))
+        n_w_vars = cx.stop
+        prev = x0
+        for k in range(n_steps):
+            g_parts.append(x[:, k] - spec.euler_step_casadi(prev, u[:, k], dt, mp))
+            prev = x[:, k]
+            point = ca.vertcat(x[0, k], x[1, k], x[2, k], t_start + (k + 1) * dt)
+            c, dc = puff(theta, point)
+            sigma = ca.sqrt((c / alpha) ** 2 + floor**2)
+            rows.append((dc.T * scale) / sigma)
+    r = ca.horzcat(*rows)  # 6 x n_points
+    m_ext = m_past + ca.mtimes(r, r.T) + eta * ca.SX.eye(N_THETA)
+    objective = criterion_casadi(m_ext, criterion, e_power=settings.e_power)
+    w = ca.vertcat(*w_parts)
+    g = ca.vertcat(*g_parts)
+    ipopt_opts: dict[str, Any] = {
+        "print_level": 0,
+        "sb": "yes",
+        "linear_solver": "mumps",
+        "max_iter": settings.max_iter,
+        "tol": settings.tol,
+        "acceptable_tol": settings.acceptable_tol,
+        "acceptable_iter": settings.acceptable_iter,
+        "max_wall_time": settings.max_wall_time_s,
+        "hessian_approximation": settings.hessian,
+        "mu_strategy": "adaptive",
+    }
+    solver = ca.nlpsol(
+        "design", "ipopt", {"x": w, "p": par, "f": objective, "g": g},
+        {"print_time": False, "record_time": True, "error_on_fail": False,
+         "ipopt": ipopt_opts},
+    )
+    return _Nlp(solver=solver, kinds=kinds, n_steps=n_steps, n_params=n_params,
+                var_slices=var_slices, n_w_vars=n_w_vars, n_g=int(g.numel()))
+
+
+def _get_nlp(kinds: tuple[str, ...], settings: DesignSettings, consts: PuffConstants) -> _Nlp:
+    solver_opts = (settings.max_iter, settings.tol, settings.acceptable_tol,
+                   settings.acceptable_iter, settings.max_wall_time_s, settings.hessian,
+                   settings.e_power)
+    key = (kinds, settings.n_steps, settings.criterion, consts, solver_opts)
+    nlp = _CACHE.get(key)
+    if nlp is None:
+        nlp = _build_nlp(kinds, settings.n_steps, settings.criterion, consts, settings)
+        _CACHE[key] = nlp
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return nlp
+
+
+# ---------------------------------------------------------------------------
+# input validation
+
+
+def _validate_vehicles(vehicles: Any, settings: DesignSettings) -> list[VehicleDesignInput]:
+    if isinstance(vehicles, VehicleDesignInput):
+        raise ValueError("vehicles must be a sequence of VehicleDesignInput, not a single one")
+    vs = list(vehicles)
+    if not vs:
+        raise ValueError("vehicles must contain at least one vehicle")
+    lo, hi = settings.position_bounds()
+    names = ("x", "y", "z")
+    out = []
+    for i, v in enumerate(vs):
+        if not isinstance(v, VehicleDesignInput):
+            raise ValueError(f"vehicles[{i}] must be a VehicleDesignInput, got {type(v).__name__}")
+        if not isinstance(v.spec, QuadrotorSpec | FixedWingSpec):
+            raise ValueError(f"vehicles[{i}].spec must be a QuadrotorSpec or FixedWingSpec")
+        st = np.asarray(v.state, dtype=float)
+        if st.shape != (6,):
+            raise ValueError(f"vehicles[{i}].state must have shape (6,), got {st.shape}")
+        if not np.all(np.isfinite(st)):
+            raise ValueError(f"vehicles[{i}].state must be finite, got {st!r}")
+        for j in range(3):
+            if not (lo[j] - _FEAS_TOL <= st[j] <= hi[j] + _FEAS_TOL):
+                raise ValueError(
+                    f"vehicles[{i}].state[{j}] ({names[j]} = {st[j]:g} m) is outside the domain "
+                    f"{names[j]}_bounds_m [{lo[j]:g}, {hi[j]:g}]")
+        vlo, vhi = v.spec.velocity_bounds()
+        for j in range(3):
+            if not (vlo[j] - _FEAS_TOL <= st[3 + j] <= vhi[j] + _FEAS_TOL):
+                raise ValueError(
+                    f"vehicles[{i}].state[{3 + j}] ({v.spec.state_names[3 + j]} = {st[3 + j]:g})"
+                    f" exceeds the vehicle limit [{vlo[j]:g}, {vhi[j]:g}]")
+        out.append(VehicleDesignInput(spec=v.spec, state=st))
+    return out
+
+
+def _validate_theta(theta_bar: ArrayLike) -> NDArray[np.float64]:
+    th = np.asarray(theta_bar, dtype=float)
+    if th.shape != (N_THETA,):
+        raise ValueError(f"theta_bar must have shape (6,), got {th.shape}")
+    if not np.all(np.isfinite(th)):
+        raise ValueError(f"theta_bar must be finite, got {th!r}")
+    if th[0] <= 0.0 or th[1] <= 0.0:
+        raise ValueError(f"theta_bar Q and Kx must be > 0, got Q={th[0]:g}, Kx={th[1]:g}")
+    return th
+
+
+def _validate_past(points: ArrayLike | None, values: ArrayLike | None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    p = np.zeros((0, 4)) if points is None else np.asarray(points, dtype=float)
+    if p.size == 0:
+        p = p.reshape(0, 4)
+    if p.ndim != 2 or p.shape[1] != 4:
+        raise ValueError(f"past_points must have shape (m, 4), got {p.shape}")
+    v = np.zeros(0) if values is None else np.asarray(values, dtype=float).reshape(-1)
+    if v.shape != (p.shape[0],):
+        raise ValueError(f"past_values must have shape ({p.shape[0]},) to match past_points, "
+                         f"got {v.shape}")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        raise ValueError("past_points and past_values must be finite")
+    return p, v
+
+
+# ---------------------------------------------------------------------------
+# candidate trajectories (initial guesses and fallbacks)
+
+
+def _puff_centre(theta: NDArray[np.float64], consts: PuffConstants, t: float
+                 ) -> NDArray[np.float64]:
+    age = max(t - theta[5], 0.0)
+    return np.array([theta[2] + consts.wind_m_s[0] * age, theta[3] + consts.wind_m_s[1] * age])
+
+
+def _quad_rollout(spec: QuadrotorSpec, x0: NDArray[np.float64], goal: NDArray[np.float64],
+                  n_steps: int, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Go-to-goal guess: per axis a braking-aware desired velocity, Euler model."""
+    x = x0.copy()
+    us = np.zeros((n_steps, 3))
+    xs = np.zeros((n_steps + 1, 6))
+    xs[0] = x
+    vmax, umax = spec.v_max_m_s, spec.u_max_m_s2
+    for k in range(n_steps):
+        # position after this step is fixed by the current velocity; plan the velocity
+        # for the next one so that the goal is approached without overshoot
+        p_next = x[0:3] + dt * x[3:6]
+        err = goal - p_next
+        v_des = np.sign(err) * np.minimum.reduce([np.full(3, vmax), np.abs(err) / dt,
+                                                   np.sqrt(2.0 * umax * np.abs(err))])
+        u = np.clip((v_des - x[3:6]) / dt, -umax, umax)
+        us[k] = u
+        x = spec.euler_step(x, u, dt)
+        xs[k + 1] = x
+    return xs, us
+
+
+def _fw_rollout(spec: FixedWingSpec, x0: NDArray[np.float64], u_cmd: NDArray[np.float64],
+                z_goal: float, n_steps: int, dt: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Constant turn-acceleration guess, climb toward ``z_goal``, limits respected."""
+    x = x0.copy()
+    us = np.zeros((n_steps, 2))
+    xs = np.zeros((n_steps + 1, 6))
+    xs[0] = x
+    for k in range(n_steps):
+        uw = u_cmd[1]
+        if abs(x[5] + dt * uw) > spec.omega_max_rad_s:
+            uw = (math.copysign(spec.omega_max_rad_s, x[5] + dt * uw) - x[5]) / dt
+        z_next = x[2] + dt * x[4]
+        vz_des = np.clip((z_goal - z_next) / dt, -spec.vz_max_m_s, spec.vz_max_m_s)
+        uz = float(np.clip((vz_des - x[4]) / dt, -spec.uz_max_m_s2, spec.uz_max_m_s2))
+        u = np.array([uz, np.clip(uw, -spec.uomega_max_rad_s2, spec.uomega_max_rad_s2)])
+        us[k] = u
+        x = spec.euler_step(x, u, dt)
+        xs[k + 1] = x
+    return xs, us
+
+
+def _violation(spec: VehicleSpec, xs: NDArray[np.float64], us: NDArray[np.float64],
+               settings: DesignSettings) -> float:
+    """Largest bound violation of states x^1..x^N and inputs [m, m/s, ...]."""
+    lo, hi = settings.position_bounds()
+    vlo, vhi = spec.velocity_bounds()
+    ulo, uhi = spec.input_bounds()
+    s = xs[1:]
+    viol = [np.max(lo - s[:, 0:3]), np.max(s[:, 0:3] - hi),
+            np.max(np.where(np.isfinite(vlo), vlo - s[:, 3:6], -np.inf)),
+            np.max(np.where(np.isfinite(vhi), s[:, 3:6] - vhi, -np.inf)),
+            np.max(ulo - us), np.max(us - uhi)]
+    return float(max(0.0, *viol))
+
+
+def _candidates(v: VehicleDesignInput, theta: NDArray[np.float64], consts: PuffConstants,
+                settings: DesignSettings, t_start: float
+                ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    n, dt = settings.n_steps, settings.dt_m_s
+    lo, hi = settings.position_bounds()
+    x0 = v.state
+    out = []
+    if isinstance(v.spec, QuadrotorSpec):
+        t_mid = t_start + 0.5 * n * dt
+        centre = _puff_centre(theta, consts, t_mid)
+        radius = math.sqrt(4.0 * theta[1] * max(t_mid - theta[5], 1.0))
+        goals = [np.array([centre[0], centre[1], lo[2]])]
+        for ang in np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False):
+            off = radius * np.array([math.cos(ang), math.sin(ang)])
+            goals.append(np.array([centre[0] + off[0], centre[1] + off[1], lo[2]]))
+        reach = n * dt * v.spec.v_max_m_s
+        for ang in np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False):
+            goals.append(x0[0:3] + reach * np.array([math.cos(ang), math.sin(ang), 0.0]))
+        goals.append(np.array([x0[0], x0[1], lo[2]]))
+        for g in goals:
+            g = np.clip(g, lo, hi)
+            out.append(_quad_rollout(v.spec, x0, g, n, dt))
+    else:
+        spec = v.spec
+        for uw in (-1.0, -0.5, 0.0, 0.5, 1.0):
+            for zg in (lo[2], x0[2]):
+                out.append(_fw_rollout(spec, x0, np.array([0.0, uw * spec.uomega_max_rad_s2]),
+                                       float(zg), n, dt))
+    return out
+
+
+def _shifted_guess(v: VehicleDesignInput, prev_states: NDArray[np.float64],
+                   prev_controls: NDArray[np.float64], settings: DesignSettings
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Previous design shifted to start at the state closest to the new x^0."""
+    if prev_states.shape[1] != 6 or prev_controls.shape[1] != v.spec.n_u:
+        return None
+    d = np.linalg.norm(prev_states[:, 0:3] - v.state[0:3], axis=1)
+    s = int(np.argmin(d))
+    tail = prev_controls[s:]
+    n = settings.n_steps
+    if tail.shape[0] >= n:
+        us = tail[:n].copy()
+    else:
+        us = np.vstack([tail, np.zeros((n - tail.shape[0], v.spec.n_u))])
+    ulo, uhi = v.spec.input_bounds()
+    us = np.clip(us, ulo, uhi)
+    return simulate_euler(v.spec, v.state, us, settings.dt_m_s), us
+
+
+def _score(theta: NDArray[np.float64], m_base: NDArray[np.float64],
+           positions: NDArray[np.float64], times: NDArray[np.float64], consts: PuffConstants,
+           sensor: SensorModel, scale: NDArray[np.float64], criterion: str
+           ) -> NDArray[np.float64]:
+    """Criterion for K candidate trajectories (K, N, 3) added to ``m_base``."""
+    k, n = positions.shape[0], positions.shape[1]
+    pts = np.concatenate([positions, np.broadcast_to(times[None, :, None], (k, n, 1))], axis=2)
+    r = weighted_sensitivities(theta, pts.reshape(-1, 4), consts, sensor, scale=scale)
+    r = r.reshape(k, n, N_THETA)
+    mats = m_base[None] + np.einsum("kni,knj->kij", r, r)
+    return _criterion_batch(mats, criterion)
+
+
+def _criterion_batch(mats: NDArray[np.float64], criterion: str) -> NDArray[np.float64]:
+    with np.errstate(all="ignore"):
+        if criterion == "D":
+            return -np.asarray(log_det(mats), dtype=float).reshape(-1)
+        lam = np.linalg.eigvalsh(mats)
+        bad = lam[:, 0] <= 0.0
+        val = np.sum(1.0 / lam, axis=1) if criterion == "A" else 1.0 / lam[:, 0]
+        return np.where(bad, np.inf, val)
+
+
+# ---------------------------------------------------------------------------
+# main entry point
+
+
+def design_waypoints(
+    theta_bar: ArrayLike,
+    past_points: ArrayLike | None,
+    past_values: ArrayLike | None,
+    vehicles: list[VehicleDesignInput],
+    *,
+    t_start_s: float,
+    consts: PuffConstants,
+    sensor: SensorModel,
+    settings: DesignSettings | None = None,
+    warm_start: DesignResult | None = None,
+) -> DesignResult:
+    """Solve the design NLP (3.31) for one vehicle or jointly for several.
+
+    Args:
+        theta_bar: current estimate (Q, Kx, x0, y0, z0, t0), physical units.
+        past_points: (m, 4) locations (x, y, z, t) of past readings (m may be 0).
+        past_values: (m,) past readings [kg/m^3] (weights of 3.29).
+        vehicles: the vehicles designed together (one = Option 1, several =
+            Option 2); any mix of quadrotors and fixed-wings.
+        t_start_s: time of the initial states [s]; waypoint k is at
+            ``t_start_s + k dt_m``.
+        consts: known K_z and wind.
+        sensor: noise model (alpha, floor) used to weight the rows.
+        settings: options; default :class:`DesignSettings`.
+        warm_start: a previous result for the same vehicles; its trajectory,
+            shifted to the new initial state, is one candidate initial guess.
+
+    Returns:
+        :class:`DesignResult` (never raises on solver failure).
+
+    Raises:
+        ValueError: invalid inputs (naming the field).
+    """
+    settings = DesignSettings() if settings is None else settings
+    theta = _validate_theta(theta_bar)
+    pp, pv = _validate_past(past_points, past_values)
+    vs = _validate_vehicles(vehicles, settings)
+    if not math.isfinite(t_start_s):
+        raise ValueError(f"t_start_s must be finite, got {t_start_s!r}")
+    if warm_start is not None and len(warm_start.states) != len(vs):
+        raise ValueError(f"warm_start has {len(warm_start.states)} vehicles, expected {len(vs)}")
+
+    n, dt = settings.n_steps, settings.dt_m_s
+    scale = default_scale(theta, floors=settings.scale_floors)
+    m_past = information_matrix(theta, pp, consts, sensor, values=pv, scale=scale)
+    m_base = m_past + settings.eta * np.eye(N_THETA)
+    times: NDArray[np.float64] = np.asarray(t_start_s + dt * np.arange(1, n + 1), dtype=float)
+
+    # --- candidate guesses per vehicle, scored greedily -------------------------
+    cands: list[list[tuple[NDArray[np.float64], NDArray[np.float64]]]] = []
+    feas: list[NDArray[np.bool_]] = []
+    for i, v in enumerate(vs):
+        cs = _candidates(v, theta, consts, settings, t_start_s)
+        if warm_start is not None:
+            sg = _shifted_guess(v, np.asarray(warm_start.states[i]),
+                                np.asarray(warm_start.controls[i]), settings)
+            if sg is not None:
+                cs.append(sg)
+        cands.append(cs)
+        feas.append(np.array([_violation(v.spec, xs, us, settings) <= _FEAS_TOL
+                              for xs, us in cs]))
+
+    def greedy(first_choice: int | None) -> list[int]:
+        chosen: list[int] = []
+        m_acc = m_base.copy()
+        for i, cs in enumerate(cands):
+            pos = np.stack([xs[1:, 0:3] for xs, _ in cs])
+            if i == 0 and first_choice is not None:
+                j = first_choice
+            else:
+                sc = _score(theta, m_acc, pos, times, consts, sensor, scale, settings.criterion)
+                sc = np.where(feas[i], sc, sc + 1e6)  # prefer feasible guesses
+                j = int(np.argmin(sc))
+            chosen.append(j)
+            r = weighted_sensitivities(
+                theta, np.column_stack([pos[j], times]), consts, sensor, scale=scale)
+            m_acc = m_acc + r.T @ r
+        return chosen
+
+    starts = [greedy(None)]
+    if settings.n_starts > 1:
+        pos0 = np.stack([xs[1:, 0:3] for xs, _ in cands[0]])
+        sc0 = _score(theta, m_base, pos0, times, consts, sensor, scale, settings.criterion)
+        sc0 = np.where(feas[0], sc0, sc0 + 1e6)
+        for j in np.argsort(sc0):
+            if len(starts) >= settings.n_starts:
+                break
+            combo = greedy(int(j))
+            if combo not in starts:
+                starts.append(combo)
+
+    # --- NLP ----------------------------------------------------------------------
+    kinds = tuple(v.spec.kind for v in vs)
+    nlp = _get_nlp(kinds, settings, consts)
+    lbw = np.empty(nlp.n_w_vars)
+    ubw = np.empty(nlp.n_w_vars)
+    plo, phi = settings.position_bounds()
+    pvals = [theta, scale, m_past.reshape(-1, order="F"),
+             np.array([settings.eta, t_start_s, dt, sensor.alpha, sensor.sigma_floor_kg_m3, 0.0])]
+    for v, (cu, cx) in zip(vs, nlp.var_slices):
+        ulo, uhi = v.spec.input_bounds()
+        vlo, vhi = v.spec.velocity_bounds()
+        lbw[cu] = np.tile(ulo, n)
+        ubw[cu] = np.tile(uhi, n)
+        lbw[cx] = np.tile(np.concatenate([plo, vlo]), n)
+        ubw[cx] = np.tile(np.concatenate([phi, vhi]), n)
+        pvals += [v.state, v.spec.model_params()]
+    pvec = np.concatenate(pvals)
+
+    converged: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
+    iterates: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
+    total_iter, total_time = 0, 0.0
+    statuses: list[str] = []
+    for combo in starts:
+        w0 = np.empty(nlp.n_w_vars)
+        for i, (cu, cx) in enumerate(nlp.var_slices):
+            xs, us = cands[i][combo[i]]
+            w0[cu] = us.reshape(-1)  # column-major vec of (n_u x N) == row-major (N x n_u)
+            w0[cx] = xs[1:].reshape(-1)
+        sol = nlp.solver(x0=w0, p=pvec, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        st = nlp.solver.stats()
+        status = str(st.get("return_status", "unknown"))
+        statuses.append(status)
+        total_iter += int(st.get("iter_count", 0))
+        total_time += float(st.get("t_wall_total", 0.0))
+        w = np.asarray(sol["x"], dtype=float).reshape(-1)
+        if not np.all(np.isfinite(w)):
+            continue
+        us_list, xs_list = [], []
+        feasible = True
+        for v, (cu, _cx) in zip(vs, nlp.var_slices):
+            ulo, uhi = v.spec.input_bounds()
+            us = np.clip(w[cu].reshape(n, v.spec.n_u), ulo, uhi)
+            # re-simulate: the returned states satisfy the Euler model exactly
+            xs = simulate_euler(v.spec, v.state, us, dt)
+            feasible &= bool(np.all(np.isfinite(xs))) and \
+                _violation(v.spec, xs, us, settings) <= _FEAS_TOL
+            us_list.append(us)
+            xs_list.append(xs)
+        if not feasible:
+            continue
+        val = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale, settings.criterion)
+        (converged if status in _SUCCESS_STATUSES else iterates).append((val, xs_list, us_list))
+
+    success = bool(converged)
+    if converged:
+        best = min(converged, key=lambda b: b[0])
+        message = "ok"
+    else:
+        # fallback: the best feasible non-converged iterate or candidate guess
+        pool = list(iterates)
+        for combo in starts:
+            if all(bool(feas[i][combo[i]]) for i in range(len(vs))):
+                xs_list = [cands[i][combo[i]][0] for i in range(len(vs))]
+                us_list = [cands[i][combo[i]][1] for i in range(len(vs))]
+                pool.append((_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                                       settings.criterion), xs_list, us_list))
+        if pool:
+            best = min(pool, key=lambda b: b[0])
+            what = "a feasible iterate/initial guess"
+        else:
+            combo = starts[0]
+            xs_list = [cands[i][combo[i]][0] for i in range(len(vs))]
+            us_list = [cands[i][combo[i]][1] for i in range(len(vs))]
+            best = (_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                              settings.criterion), xs_list, us_list)
+            what = "the initial guess, which VIOLATES bounds"
+        message = f"IPOPT did not succeed ({', '.join(statuses)}); returning {what}"
+        logger.warning("design_waypoints: %s", message)
+    val, xs_list, us_list = best
+    m_ext = _design_information(theta, m_base, xs_list, times, consts, sensor, scale)
+    waypoints = [np.column_stack([xs[1:, 0:3], times]) for xs in xs_list]
+    return DesignResult(
+        waypoints=waypoints, states=xs_list, controls=us_list, success=success,
+        status=statuses[0] if len(statuses) == 1 else ";".join(statuses), message=message,
+        iterations=total_iter, solve_time_s=total_time, objective=float(val),
+        log_det=float(log_det(m_ext)), scale=scale, information=m_ext,
+    )
+
+
+def _design_information(theta: NDArray[np.float64], m_base: NDArray[np.float64],
+                        xs_list: list[NDArray[np.float64]], times: NDArray[np.float64],
+                        consts: PuffConstants, sensor: SensorModel,
+                        scale: NDArray[np.float64]) -> NDArray[np.float64]:
+    pts = np.vstack([np.column_stack([xs[1:, 0:3], times]) for xs in xs_list])
+    return np.asarray(m_base + information_matrix(theta, pts, consts, sensor, scale=scale))
+
+
+def _evaluate(theta: NDArray[np.float64], m_base: NDArray[np.float64],
+              xs_list: list[NDArray[np.float64]], times: NDArray[np.float64],
+              consts: PuffConstants, sensor: SensorModel, scale: NDArray[np.float64],
+              criterion: str) -> float:
+    m = _design_information(theta, m_base, xs_list, times, consts, sensor, scale)
+    return float(_criterion_batch(m[None], criterion)[0])
