@@ -1,0 +1,483 @@
+"""Typed, versioned Zenoh payloads: one class per message, used by both ends.
+
+Every payload is a frozen :class:`msgspec.Struct` encoded as JSON (readable
+with any zenoh tool, forwarded by the backend as is). The JSON object carries
+``"type"`` (the class tag) and ``"v"`` (schema version, :data:`SCHEMA_VERSION`).
+:func:`decode` rejects unknown types, unknown or missing fields, wrong types,
+non-finite numbers and other schema versions with a :class:`ProtocolError`
+that says what is wrong.
+
+Units are SI in the local ENU frame (x east, y north, z up) [m]; times ``t_s``
+are mission time [s] (simulated clock in simulation, wall clock since mission
+start in flight); headings are radians, counter-clockwise from east (the
+thesis' phi of eq. 2.27). Concentrations are kg/m^3.
+
+Messages a vehicle originates carry ``vehicle`` and a per-stream ``seq``
+(0, 1, 2, ... for each (vehicle, stream)), so a receiver drops duplicates and
+sees gaps; :class:`SeqTracker` does that bookkeeping. Measurements have a
+team-unique ``id = "<vehicle>:<seq>"``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any, Literal, TypeVar
+
+import msgspec
+
+SCHEMA_VERSION = 1
+"""Version of every message schema defined here; bump on any incompatible change."""
+
+Vec3 = tuple[float, float, float]
+Vec4 = tuple[float, float, float, float]
+
+
+class ProtocolError(ValueError):
+    """A payload could not be decoded (garbage, wrong type, other schema version)."""
+
+
+def _finite(name: str, values: Iterable[float]) -> None:
+    for x in values:
+        if not math.isfinite(x):
+            raise ValueError(f"{name} must be finite, got {x}")
+
+
+class _Msg(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, tag_field="type"):
+    """Base of all messages: the ``type`` tag and the schema version ``v``."""
+
+    v: int = SCHEMA_VERSION
+
+
+# --------------------------------------------------------------------- team keys
+
+
+class State(_Msg, tag="state", frozen=True, kw_only=True):
+    """Vehicle state as its agent publishes it (key ``vehicle/<vid>/state``).
+
+    Attributes:
+        vehicle: vehicle id.
+        seq: per-vehicle sequence number of this stream.
+        t_s: mission time of the state [s].
+        kind: "quadrotor" or "fixed_wing" (teammates pick the MPC model from it).
+        pos_enu_m: position (x east, y north, z up) [m].
+        vel_enu_m_s: velocity [m/s].
+        heading_rad: heading phi, CCW from east [rad] (fixed-wing state; quadrotors
+            report their yaw).
+        yaw_rate_rad_s: turn rate d(phi)/dt [rad/s].
+        mode: agent mode.
+        battery_frac: remaining battery 0..1, ``None`` if unknown (simulation).
+        link_ok: the vehicle port's link to the vehicle is healthy.
+        neighbors: teammates currently heard (within comm range), sorted.
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    kind: Literal["quadrotor", "fixed_wing"]
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    heading_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+    mode: Literal["idle", "flying", "paused", "returning", "stopped", "braking"] = "flying"
+    battery_frac: float | None = None
+    link_ok: bool = True
+    neighbors: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        _finite("state", (self.t_s, *self.pos_enu_m, *self.vel_enu_m_s, self.heading_rad,
+                          self.yaw_rate_rad_s))  # fmt: skip
+
+
+class Measurement(_Msg, tag="measurement", frozen=True, kw_only=True):
+    """One concentration reading (key ``vehicle/<vid>/measurement``).
+
+    Attributes:
+        id: team-unique id ``"<vehicle>:<seq>"`` (merge without duplicates by it).
+        vehicle: vehicle that took the reading.
+        seq: per-vehicle measurement number.
+        t_s: time of the reading [s].
+        pos_enu_m: where it was taken [m].
+        value_kg_m3: measured concentration [kg/m^3].
+        sigma_kg_m3: standard deviation of the reading [kg/m^3] (sensor model).
+    """
+
+    id: str
+    vehicle: str
+    seq: int
+    t_s: float
+    pos_enu_m: Vec3
+    value_kg_m3: float
+    sigma_kg_m3: float
+
+    def __post_init__(self) -> None:
+        _finite("measurement", (self.t_s, *self.pos_enu_m, self.value_kg_m3, self.sigma_kg_m3))
+        if self.id != measurement_id(self.vehicle, self.seq):
+            raise ValueError(f"measurement id {self.id!r} must be '{self.vehicle}:{self.seq}'")
+        if self.sigma_kg_m3 < 0.0:
+            raise ValueError("sigma_kg_m3 must be >= 0")
+
+
+def measurement_id(vehicle: str, seq: int) -> str:
+    """Team-unique measurement id."""
+    return f"{vehicle}:{seq}"
+
+
+class Estimate(_Msg, tag="estimate", frozen=True, kw_only=True):
+    """Parameter estimate (key ``vehicle/<vid>/estimate``).
+
+    Attributes:
+        theta: (Q [kg], K_x [m^2/s], x0 [m], y0 [m], z0 [m], t0 [s]).
+        covariance: 6x6 covariance of theta (M^-1), row-major lists; empty if unknown.
+        n_measurements: number of measurements the estimate used.
+        ok: the estimator converged (else theta is the previous estimate).
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    theta: tuple[float, float, float, float, float, float]
+    covariance: list[list[float]] = []
+    n_measurements: int = 0
+    ok: bool = True
+
+    def __post_init__(self) -> None:
+        _finite("theta", self.theta)
+        cov = self.covariance
+        if cov and (len(cov) != 6 or any(len(r) != 6 for r in cov)):
+            raise ValueError("covariance must be 6x6 (or empty)")
+
+
+class Waypoints(_Msg, tag="waypoints", frozen=True, kw_only=True):
+    """Designed waypoint sequence (key ``vehicle/<vid>/waypoints``).
+
+    Attributes:
+        points: ``[x, y, z, t]`` rows: position [m] and the time [s] it is due.
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    points: list[Vec4]
+
+    def __post_init__(self) -> None:
+        for p in self.points:
+            _finite("waypoint", p)
+
+
+class Plan(_Msg, tag="plan", frozen=True, kw_only=True):
+    """MPC predicted positions over the horizon (key ``vehicle/<vid>/plan``).
+
+    Attributes:
+        dt_s: step between predicted positions [s].
+        positions: predicted positions at t_s + dt_s, t_s + 2 dt_s, ... [m].
+        ok: the MILP solved (else this is the fallback plan).
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    dt_s: float
+    positions: list[Vec3]
+    ok: bool = True
+
+
+class Penalties(_Msg, tag="penalties", frozen=True, kw_only=True):
+    """Checkpoint penalties p_c as this agent knows them (key ``vehicle/<vid>/penalties``).
+
+    Attributes:
+        checkpoint_version: version of the CheckpointSet the penalties refer to.
+        penalties: checkpoint id -> current penalty p_c (eq. 4.4).
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    checkpoint_version: int
+    penalties: dict[str, float]
+
+
+class CheckpointSpec(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """One checkpoint: id, position [m], current penalty p_c, priority (Δp_c = priority Δp)."""
+
+    id: str
+    position: Vec3
+    penalty: float = 0.0
+    priority: float = 1.0
+
+
+class CheckpointSet(_Msg, tag="checkpoints", frozen=True, kw_only=True):
+    """The operator's checkpoint set (key ``checkpoints``); higher version wins."""
+
+    version: int
+    checkpoints: list[CheckpointSpec]
+    t_s: float = 0.0
+
+
+CommandAction = Literal["launch", "pause", "resume", "stop", "return_home"]
+
+
+class Command(_Msg, tag="command", frozen=True, kw_only=True):
+    """Operator command (key ``command``).
+
+    Attributes:
+        id: unique command id (receivers execute each id once).
+        seq: issuer's sequence number.
+        action: what to do.
+        vehicles: targets; empty means every vehicle.
+    """
+
+    id: str
+    seq: int
+    action: CommandAction
+    vehicles: tuple[str, ...] = ()
+    t_s: float = 0.0
+
+    def applies_to(self, vehicle: str) -> bool:
+        return not self.vehicles or vehicle in self.vehicles
+
+
+class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
+    """Query payload for ``vehicle/<vid>/history``: "send me what I lack".
+
+    Attributes:
+        requester: vehicle (or backend) asking.
+        have: origin vehicle -> highest seq the requester holds with no gap below
+            it (``-1``: none). The replier sends every measurement above that.
+    """
+
+    requester: str
+    have: dict[str, int] = {}
+
+
+class HistoryReply(_Msg, tag="history_reply", frozen=True, kw_only=True):
+    """Reply to a HistoryRequest: the measurements the requester lacks."""
+
+    responder: str
+    measurements: list[Measurement]
+
+
+# --------------------------------------------------------------------- simulation keys
+
+
+class VelocityCommand(_Msg, tag="velocity_command", frozen=True, kw_only=True):
+    """Velocity set-point to the vehicle (key ``vehicle/<vid>/cmd``, sec. 4.4.1).
+
+    Quadrotor: ``vel_enu_m_s`` is the velocity set-point. Fixed-wing:
+    ``vel_enu_m_s[2]`` is the climb rate v_z, ``yaw_rate_rad_s`` the turn rate
+    omega_phi and ``speed_m_s`` the airspeed s (``None``: keep the nominal speed).
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    vel_enu_m_s: Vec3
+    yaw_rate_rad_s: float = 0.0
+    speed_m_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _finite("velocity command", (self.t_s, *self.vel_enu_m_s, self.yaw_rate_rad_s))
+
+
+class Odometry(_Msg, tag="odometry", frozen=True, kw_only=True):
+    """Plant state from the world process (key ``world/vehicle/<vid>/odometry``)."""
+
+    vehicle: str
+    seq: int
+    t_s: float
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    heading_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite("odometry", (self.t_s, *self.pos_enu_m, *self.vel_enu_m_s, self.heading_rad,
+                             self.yaw_rate_rad_s))  # fmt: skip
+
+
+class SensorRequest(_Msg, tag="sensor_request", frozen=True, kw_only=True):
+    """Query payload for ``world/vehicle/<vid>/sensor``: take a reading now."""
+
+    vehicle: str
+    seq: int
+
+
+class Tick(_Msg, tag="tick", frozen=True, kw_only=True):
+    """Simulated clock tick (key ``world/clock``).
+
+    In fast (lockstep) mode the world publishes tick k only after every live agent
+    acknowledged tick k-1. ``watermarks`` lists, per vehicle and stream, the last
+    seq the vehicle published up to tick k-1, so a receiver can wait until it has
+    everything its in-range teammates sent before stepping (determinism).
+
+    Attributes:
+        seq: tick number k (0, 1, ...).
+        t_s: simulated time at this tick [s].
+        dt_s: time to the next tick [s].
+        positions: true position of every vehicle (for the communication model).
+        watermarks: vehicle -> stream name (registry name) -> last published seq.
+        lockstep: whether the world waits for acks.
+        stop: the mission is over; agents finish and exit.
+    """
+
+    seq: int
+    t_s: float
+    dt_s: float
+    positions: dict[str, Vec3] = {}
+    watermarks: dict[str, dict[str, int]] = {}
+    lockstep: bool = True
+    stop: bool = False
+
+
+class StepAck(_Msg, tag="step_ack", frozen=True, kw_only=True):
+    """An agent finished its work for a tick (key ``world/ack/<vid>``).
+
+    Attributes:
+        tick: the tick acknowledged.
+        published: stream name -> last seq this vehicle has published so far.
+        done: the agent has finished its mission.
+    """
+
+    vehicle: str
+    tick: int
+    published: dict[str, int] = {}
+    done: bool = False
+
+
+Message = (
+    State | Measurement | Estimate | Waypoints | Plan | Penalties | CheckpointSet | Command
+    | HistoryRequest | HistoryReply | VelocityCommand | Odometry | SensorRequest | Tick | StepAck
+)  # fmt: skip
+"""Every message type (a tagged union: :func:`decode_any` picks the class by ``type``)."""
+
+MESSAGE_TYPES: tuple[type[Any], ...] = (
+    State, Measurement, Estimate, Waypoints, Plan, Penalties, CheckpointSet, Command,
+    HistoryRequest, HistoryReply, VelocityCommand, Odometry, SensorRequest, Tick, StepAck,
+)  # fmt: skip
+
+M = TypeVar("M", bound=msgspec.Struct)
+
+_ENCODER = msgspec.json.Encoder()
+_DECODERS: dict[Any, msgspec.json.Decoder[Any]] = {}
+
+
+class _Envelope(msgspec.Struct):
+    type: str | None = None
+    v: int | None = None
+
+
+_ENVELOPE = msgspec.json.Decoder(_Envelope)
+
+
+def encode(msg: msgspec.Struct) -> bytes:
+    """JSON bytes of a message (non-finite floats are rejected when it is built)."""
+    return _ENCODER.encode(msg)
+
+
+def _decoder(cls: Any) -> msgspec.json.Decoder[Any]:
+    dec = _DECODERS.get(cls)
+    if dec is None:
+        dec = _DECODERS[cls] = msgspec.json.Decoder(cls)
+    return dec
+
+
+Payload = bytes | bytearray | memoryview | str
+
+
+def _explain(data: Payload, what: str, exc: Exception) -> ProtocolError:
+    try:
+        env = _ENVELOPE.decode(data)
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return ProtocolError(f"cannot decode {what}: not a skyplume message ({exc})")
+    if env.v is not None and env.v != SCHEMA_VERSION:
+        return ProtocolError(
+            f"cannot decode {what}: schema version {env.v} of {env.type!r} is not supported "
+            f"(this build speaks version {SCHEMA_VERSION})"
+        )
+    return ProtocolError(f"cannot decode {what} (type {env.type!r}): {exc}")
+
+
+def decode(data: Payload, cls: type[M]) -> M:
+    """Decode a payload that must be of class ``cls``.
+
+    Raises:
+        ProtocolError: garbage, another message type, a schema violation or another
+            schema version; the message says which.
+    """
+    try:
+        msg = _decoder(cls).decode(data)
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise _explain(data, cls.__name__, exc) from None
+    _check_version(msg)
+    return msg  # type: ignore[no-any-return]
+
+
+def decode_any(data: Payload) -> Message:
+    """Decode a payload of any message type (class chosen by its ``type`` tag).
+
+    Raises:
+        ProtocolError: as :func:`decode`.
+    """
+    try:
+        msg = _decoder(Message).decode(data)
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise _explain(data, "message", exc) from None
+    _check_version(msg)
+    return msg  # type: ignore[no-any-return]
+
+
+def _check_version(msg: Any) -> None:
+    if msg.v != SCHEMA_VERSION:
+        raise ProtocolError(
+            f"schema version {msg.v} of {type(msg).__name__} is not supported "
+            f"(this build speaks version {SCHEMA_VERSION})"
+        )
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema of every message (for docs and the console's generated types)."""
+    return msgspec.json.schema(Message)
+
+
+class SeqTracker:
+    """Per-(vehicle, stream) sequence bookkeeping: drop duplicates, count gaps.
+
+    Not thread-safe; use it from the thread that consumes messages.
+    """
+
+    def __init__(self) -> None:
+        self._seen: dict[tuple[str, str], set[int]] = {}
+        self._contig: dict[tuple[str, str], int] = {}
+        self._latest: dict[tuple[str, str], int] = {}
+
+    def accept(self, vehicle: str, stream: str, seq: int) -> bool:
+        """Record ``seq``; False if it was seen before (a duplicate)."""
+        k = (vehicle, stream)
+        contig = self._contig.get(k, -1)
+        seen = self._seen.setdefault(k, set())
+        if seq <= contig or seq in seen:
+            return False
+        seen.add(seq)
+        while contig + 1 in seen:
+            contig += 1
+            seen.discard(contig)
+        self._contig[k] = contig
+        self._latest[k] = max(seq, self._latest.get(k, -1))
+        return True
+
+    def is_newer(self, vehicle: str, stream: str, seq: int) -> bool:
+        """True if ``seq`` is above the latest accepted (latest-value streams)."""
+        return seq > self._latest.get((vehicle, stream), -1)
+
+    def contiguous(self, vehicle: str, stream: str) -> int:
+        """Highest seq with nothing missing below it (-1: none)."""
+        return self._contig.get((vehicle, stream), -1)
+
+    def latest(self, vehicle: str, stream: str) -> int:
+        return self._latest.get((vehicle, stream), -1)
+
+    def missing(self, vehicle: str, stream: str) -> int:
+        """Number of seqs below the latest that were never received (gaps)."""
+        k = (vehicle, stream)
+        latest = self._latest.get(k, -1)
+        return latest - self._contig.get(k, -1) - len(self._seen.get(k, ()))

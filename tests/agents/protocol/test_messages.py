@@ -1,0 +1,143 @@
+from __future__ import annotations
+
+import json
+import math
+
+import msgspec
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from agents.protocol import messages as m
+
+
+def _examples() -> list[msgspec.Struct]:
+    meas = m.Measurement(id="uav0:3", vehicle="uav0", seq=3, t_s=6.0, pos_enu_m=(1.0, 2.0, 5.0),
+                         value_kg_m3=1.5e-4, sigma_kg_m3=4.7e-6)  # fmt: skip
+    return [
+        m.State(vehicle="uav0", seq=1, t_s=2.0, kind="quadrotor", pos_enu_m=(1.0, 2.0, 10.0),
+                vel_enu_m_s=(0.5, -0.5, 0.0), heading_rad=0.3, mode="paused", battery_frac=0.8,
+                neighbors=("uav1",)),  # fmt: skip
+        meas,
+        m.Estimate(vehicle="uav0", seq=2, t_s=4.0, theta=(1000.0, 12.0, 2.0, 5.0, 0.0, -100.0),
+                   covariance=[[float(i == j) for j in range(6)] for i in range(6)],
+                   n_measurements=7),  # fmt: skip
+        m.Waypoints(vehicle="uav0", seq=0, t_s=0.0, points=[(1.0, 2.0, 3.0, 4.0), (5, 6, 7, 8)]),
+        m.Plan(vehicle="uav0", seq=5, t_s=5.0, dt_s=1.0, positions=[(1.0, 1.0, 1.0)] * 3, ok=False),
+        m.Penalties(vehicle="uav1", seq=9, t_s=9.0, checkpoint_version=2,
+                    penalties={"cp0": 20.0, "cp1": 0.0}),  # fmt: skip
+        m.CheckpointSet(version=3, checkpoints=[m.CheckpointSpec(id="cp0", position=(1, 2, 3),
+                                                                 penalty=4.0, priority=0.5)]),
+        m.Command(id="c-1", seq=0, action="return_home", vehicles=("uav0",)),
+        m.HistoryRequest(requester="uav1", have={"uav0": 2, "uav1": 10}),
+        m.HistoryReply(responder="uav0", measurements=[meas]),
+        m.VelocityCommand(vehicle="fw0", seq=4, t_s=4.0, vel_enu_m_s=(0.0, 0.0, 1.0),
+                          yaw_rate_rad_s=0.1, speed_m_s=18.0),  # fmt: skip
+        m.Odometry(vehicle="uav0", seq=4, t_s=4.0, pos_enu_m=(1, 2, 3), vel_enu_m_s=(0, 0, 0)),
+        m.SensorRequest(vehicle="uav0", seq=3),
+        m.Tick(seq=7, t_s=0.7, dt_s=0.1, positions={"uav0": (1.0, 2.0, 3.0)},
+               watermarks={"uav0": {"measurement": 3}}),  # fmt: skip
+        m.StepAck(vehicle="uav0", tick=7, published={"state": 7}, done=True),
+    ]
+
+
+def test_every_message_type_has_an_example() -> None:
+    assert {type(x) for x in _examples()} == set(m.MESSAGE_TYPES)
+
+
+@pytest.mark.parametrize("msg", _examples(), ids=lambda x: type(x).__name__)
+def test_round_trip(msg: msgspec.Struct) -> None:
+    data = m.encode(msg)
+    assert m.decode(data, type(msg)) == msg
+    assert m.decode_any(data) == msg
+    doc = json.loads(data)
+    assert doc["v"] == m.SCHEMA_VERSION
+    assert isinstance(doc["type"], str)
+
+
+@pytest.mark.parametrize("garbage", [b"", b"\x00\xff", b"not json", b"[1,2]", b"{}",
+                                     b'{"type":"nope","v":1}', b"null"])  # fmt: skip
+def test_garbage_raises_protocol_error(garbage: bytes) -> None:
+    with pytest.raises(m.ProtocolError, match="cannot decode"):
+        m.decode(garbage, m.State)
+    with pytest.raises(m.ProtocolError):
+        m.decode_any(garbage)
+
+
+def test_wrong_type_and_missing_and_unknown_fields_are_named() -> None:
+    state = _examples()[0]
+    data = m.encode(state)
+    with pytest.raises(m.ProtocolError, match="Measurement.*'state'"):
+        m.decode(data, m.Measurement)
+    doc = json.loads(data)
+    del doc["pos_enu_m"]
+    with pytest.raises(m.ProtocolError, match="pos_enu_m"):
+        m.decode(json.dumps(doc), m.State)
+    doc = json.loads(data)
+    doc["surprise"] = 1
+    with pytest.raises(m.ProtocolError, match="surprise"):
+        m.decode(json.dumps(doc), m.State)
+    doc = json.loads(data)
+    doc["pos_enu_m"] = [1, 2]
+    with pytest.raises(m.ProtocolError, match="pos_enu_m"):
+        m.decode(json.dumps(doc), m.State)
+
+
+def test_version_mismatch_is_rejected_with_a_clear_message() -> None:
+    for msg in _examples():
+        doc = json.loads(m.encode(msg))
+        doc["v"] = m.SCHEMA_VERSION + 1
+        with pytest.raises(m.ProtocolError, match="schema version 2 .* not supported"):
+            m.decode(json.dumps(doc), type(msg))
+        # also when the newer schema changed fields
+        doc["new_field"] = [1]
+        with pytest.raises(m.ProtocolError, match="schema version 2"):
+            m.decode_any(json.dumps(doc))
+
+
+def test_non_finite_numbers_are_rejected() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        m.State(vehicle="a", seq=0, t_s=math.nan, kind="quadrotor", pos_enu_m=(0, 0, 0),
+                vel_enu_m_s=(0, 0, 0))  # fmt: skip
+    # NaN encodes as JSON null, which a receiver rejects
+    data = (b'{"type":"odometry","v":1,"vehicle":"a","seq":0,"t_s":null,'
+            b'"pos_enu_m":[0,0,0],"vel_enu_m_s":[0,0,0]}')
+    with pytest.raises(m.ProtocolError):
+        m.decode(data, m.Odometry)
+
+
+def test_measurement_id_must_match_vehicle_and_seq() -> None:
+    with pytest.raises(ValueError, match="uav0:3"):
+        m.Measurement(id="x", vehicle="uav0", seq=3, t_s=0, pos_enu_m=(0, 0, 0),
+                      value_kg_m3=0, sigma_kg_m3=0)  # fmt: skip
+
+
+def test_seq_tracker_drops_duplicates_and_counts_gaps() -> None:
+    t = m.SeqTracker()
+    assert t.accept("a", "measurement", 0)
+    assert not t.accept("a", "measurement", 0)
+    assert t.accept("a", "measurement", 3)
+    assert t.contiguous("a", "measurement") == 0
+    assert t.missing("a", "measurement") == 2
+    assert t.accept("a", "measurement", 1) and t.accept("a", "measurement", 2)
+    assert t.contiguous("a", "measurement") == 3 and t.missing("a", "measurement") == 0
+    assert not t.accept("a", "measurement", 2)
+    assert t.accept("b", "measurement", 0)  # streams are independent per vehicle
+    assert t.is_newer("a", "measurement", 4) and not t.is_newer("a", "measurement", 3)
+
+
+@given(st.lists(st.integers(0, 30), max_size=60))
+def test_seq_tracker_accepts_each_seq_once(seqs: list[int]) -> None:
+    t = m.SeqTracker()
+    accepted = [s for s in seqs if t.accept("v", "s", s)]
+    assert sorted(accepted) == sorted(set(seqs))
+    if seqs:
+        top = max(seqs)
+        assert t.missing("v", "s") == top + 1 - len(set(seqs))
+
+
+def test_json_schema_lists_every_type() -> None:
+    schema = m.json_schema()
+    text = json.dumps(schema)
+    for cls in m.MESSAGE_TYPES:
+        assert cls.__name__ in text
