@@ -1,0 +1,197 @@
+"""Linearized Euclidean distances (2.32)/(2.33) and the polygonal work area (2.34).
+
+The distance ``d`` between two points with difference ``r`` is modelled by
+``n_dir`` rows ``g_i . r <= d`` (unit vectors ``g_i``) and ``d`` minimized by the
+objective, so at the optimum ``d = max_i g_i . r =: d_lin(r)``.
+
+* 2D (2.32): ``g_i = (sin 2 pi i / n_d, cos 2 pi i / n_d)``, ``i = 1..n_d``.
+  ``cos(pi/n_d) |r| <= d_lin(r) <= |r|``.
+* 3D (2.33): the same ``n_d`` directions in each of the xy, xz and yz planes
+  (``3 n_d`` rows; duplicates such as the axis directions are kept only once).
+  ``d_lin <= |r|`` still holds, but the lower factor is worse than in 2D
+  because a diagonal direction such as ``(1, 1, 1)/sqrt 3`` has only
+  ``sqrt(2/3)`` of its length in any coordinate plane:
+  :func:`lower_factor` computes the true worst case ``min_{|r|=1} d_lin(r)``:
+  ``sqrt(2/3) = 0.8165`` for ``n_d = 8`` (up to 18.4 % underestimate, along the
+  space diagonal), vs ``cos(pi/8) = 0.9239`` in 2D. The naive product bound
+  ``sqrt(2/3) cos(pi/n_d) = 0.754`` (24.6 %) is not attained for ``n_d = 8``
+  because the diagonal's in-plane angle, 45 deg, is one of the directions.
+
+A planned "within ``R``" test on ``d_lin`` therefore only guarantees a
+Euclidean distance of ``R / lower_factor``; use :func:`conservative_radius` to
+get a radius whose linearized test implies the Euclidean one.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from agents.control.milp import Milp
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@lru_cache(maxsize=64)
+def _directions(dim: int, n_d: int) -> FloatArray:
+    if n_d < 3:
+        raise ValueError(f"n_d must be >= 3, got {n_d}")
+    ang = 2.0 * math.pi * np.arange(1, n_d + 1) / n_d
+    s, c = np.sin(ang), np.cos(ang)
+    if dim == 2:
+        g = np.stack([s, c], axis=1)
+    elif dim == 3:
+        z = np.zeros_like(s)
+        g = np.concatenate([
+            np.stack([s, c, z], axis=1),  # (2.33a) x-y
+            np.stack([s, z, c], axis=1),  # (2.33b) x-z
+            np.stack([z, s, c], axis=1),  # (2.33c) y-z
+        ])
+        # Drop exact duplicates (e.g. the +-z axis appears in both (b) and (c)).
+        key = np.round(g, 12)
+        _, first = np.unique(key, axis=0, return_index=True)
+        g = g[np.sort(first)]
+    else:
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    g = np.where(np.abs(g) < 1e-15, 0.0, g)
+    g.setflags(write=False)
+    return g
+
+
+def directions(dim: int, n_d: int) -> FloatArray:
+    """Unit vectors of the linearization, shape ``(n_dir, dim)`` (read-only).
+
+    ``n_dir = n_d`` in 2D. In 3D the three planes of (2.33) share the coordinate
+    axes, so ``3 n_d`` rows minus duplicates remain: ``3 n_d - 6`` when ``n_d`` is
+    divisible by 4 (18 for ``n_d = 8``), ``3 n_d - 2`` for other even ``n_d``.
+    """
+    return _directions(int(dim), int(n_d))
+
+
+def linear_distance(r: ArrayLike, *, n_d: int) -> FloatArray:
+    """``d_lin(r) = max_i g_i . r`` for difference vectors ``r`` (..., dim)."""
+    rv = np.asarray(r, dtype=float)
+    g = directions(rv.shape[-1], n_d)
+    return np.max(rv @ g.T, axis=-1)
+
+
+def lower_factor_2d(n_d: int) -> float:
+    """``min_{|r|=1} d_lin(r) = cos(pi / n_d)`` for (2.32)."""
+    return math.cos(math.pi / n_d)
+
+
+@lru_cache(maxsize=64)
+def lower_factor(dim: int, n_d: int) -> float:
+    """True worst case ``min_{|r|=1} d_lin(r)`` of the linearization.
+
+    ``d_lin(r) <= 1`` describes the polytope ``{r : g_i . r <= 1}``; the worst
+    direction is its vertex farthest from the origin, so the factor is
+    ``1 / max_vertex |v|`` (exact, via the half-space intersection). 2D gives
+    ``cos(pi/n_d)``; 3D with (2.33): 0.5774 (n_d=4), 0.7746 (6), 0.8165 (8, at
+    ``(1,1,1)/sqrt 3``: ``sqrt(2/3)``), 0.7887 (12), 0.8165 (16) -- not
+    monotone in ``n_d`` and never better than ``sqrt(2/3)``, because the space
+    diagonal has only that fraction of its length in any coordinate plane.
+    """
+    if dim == 2:
+        return lower_factor_2d(n_d)
+    if dim != 3:
+        raise ValueError(f"dim must be 2 or 3, got {dim}")
+    from scipy.spatial import HalfspaceIntersection
+
+    g = directions(3, n_d)
+    hs = np.hstack([g, -np.ones((g.shape[0], 1))])
+    verts = HalfspaceIntersection(hs, np.zeros(3)).intersections
+    return float(1.0 / np.linalg.norm(verts, axis=1).max())
+
+
+def conservative_radius(radius_m: float, *, dim: int, n_d: int) -> float:
+    """Radius ``R'`` such that ``d_lin <= R'`` implies Euclidean distance ``<= radius_m``."""
+    return radius_m * lower_factor(dim, n_d)
+
+
+def add_distance(
+    milp: Milp,
+    pos: ArrayLike,
+    target: ArrayLike,
+    *,
+    n_d: int,
+    cost: ArrayLike = 0.0,
+    other: ArrayLike | None = None,
+) -> IntArray:
+    """Add linearized distances ``d[k] >= g_i . (p[k] - t[k])`` (2.32)/(2.33).
+
+    Args:
+        milp: model to extend.
+        pos: position columns, shape ``(K, dim)`` (e.g. a vehicle's ``pos``).
+        target: fixed point(s) [m], shape ``(dim,)`` or ``(K, dim)``. Ignored
+            (use zeros) when ``other`` is given.
+        n_d: number of hyperplanes per plane.
+        cost: objective coefficient(s) of ``d`` (the caller minimizes ``d`` to
+            make it equal to ``d_lin``), broadcast to ``(K,)``.
+        other: optional second position columns ``(K, dim)``: distance between
+            two vehicles, ``g_i . (p[k] - q[k] - t[k])``.
+
+    Returns:
+        Distance columns ``d``, shape ``(K,)``, with bounds from interval
+        arithmetic (``lb = max_i min g_i.r``, ``ub = max_i max g_i.r``).
+    """
+    p = np.atleast_2d(np.asarray(pos, dtype=np.int64))
+    k, dim = p.shape
+    g = directions(dim, n_d)
+    nd = g.shape[0]
+    t = np.broadcast_to(np.asarray(target, dtype=float), (k, dim))
+    if other is None:
+        idx = np.broadcast_to(p[:, None, :], (k, nd, dim)).reshape(k * nd, dim)
+        cof = np.broadcast_to(g[None, :, :], (k, nd, dim)).reshape(k * nd, dim)
+    else:
+        q = np.atleast_2d(np.asarray(other, dtype=np.int64))
+        pq = np.concatenate([p, q], axis=1)
+        idx = np.broadcast_to(pq[:, None, :], (k, nd, 2 * dim)).reshape(k * nd, 2 * dim)
+        gg = np.concatenate([g, -g], axis=1)
+        cof = np.broadcast_to(gg[None, :, :], (k, nd, 2 * dim)).reshape(k * nd, 2 * dim)
+    const = -(t @ g.T).reshape(k * nd)  # g.(p - t) = g.p - g.t
+    lo, hi = milp.expr_bounds(idx, cof, const)
+    d_lb = np.maximum(lo.reshape(k, nd).max(axis=1), 0.0)
+    d_ub = hi.reshape(k, nd).max(axis=1)
+    d = milp.add_vars(k, lb=d_lb, ub=np.maximum(d_ub, d_lb), cost=cost)
+    dd = np.repeat(d, nd)
+    # g.p - d <= g.t
+    milp.add_rows(np.concatenate([idx, dd[:, None]], axis=1),
+                  np.concatenate([cof, -np.ones((k * nd, 1))], axis=1), ub=-const)
+    return d
+
+
+def work_area_rows(
+    milp: Milp, pos: ArrayLike, *, radius_m: float, n_d: int, center: ArrayLike = (0.0, 0.0)
+) -> IntArray:
+    """Polygonal circular work area (2.34): ``g_i . (p_xy - c) <= R`` for all steps.
+
+    Args:
+        milp: model to extend.
+        pos: position columns ``(K, dim)``; only x and y are constrained.
+        radius_m: work-area radius R_work [m] (the polygon's inradius).
+        n_d: number of edges.
+        center: circle centre (x, y) [m].
+
+    Returns:
+        The row indices added, ``K * n_d`` of them.
+    """
+    p = np.atleast_2d(np.asarray(pos, dtype=np.int64))[:, :2]
+    k = p.shape[0]
+    g = directions(2, n_d)
+    c = np.asarray(center, dtype=float)
+    idx = np.broadcast_to(p[:, None, :], (k, n_d, 2)).reshape(k * n_d, 2)
+    cof = np.broadcast_to(g[None], (k, n_d, 2)).reshape(k * n_d, 2)
+    ub = np.broadcast_to(radius_m + g @ c, (k, n_d)).reshape(-1)
+    return milp.add_rows(idx, cof, ub=ub)
+
+
+def in_work_area(xy: ArrayLike, *, radius_m: float, n_d: int,
+                 center: ArrayLike = (0.0, 0.0)) -> NDArray[np.bool_]:
+    """Numpy check of (2.34) for points ``xy`` (..., 2)."""
+    r = np.asarray(xy, dtype=float)[..., :2] - np.asarray(center, dtype=float)
+    return linear_distance(r, n_d=n_d) <= radius_m + 1e-9

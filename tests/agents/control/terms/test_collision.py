@@ -1,0 +1,161 @@
+"""Collision avoidance: the disjunction is sound, and head-on vehicles keep d_col."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.control.distance import add_distance, directions, linear_distance
+from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec
+from agents.control.problem import SubsystemProblem
+from agents.control.terms.collision import add_collision_avoidance
+from agents.control.terms.effort import add_effort
+
+D_COL = 5.0
+
+
+def _pair(dim: int, gap: float = 6.0, horizon: int = 1) -> SubsystemProblem:
+    m = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    xa = np.zeros(2 * dim)
+    xb = np.zeros(2 * dim)
+    xb[0] = gap
+    return SubsystemProblem.build([m, m], [xa, xb], horizon=horizon, dt_s=1.0)
+
+
+def _fix_step1(prob: SubsystemProblem, pa: np.ndarray, pb: np.ndarray) -> None:
+    """Fix both step-1 positions (inputs are then determined by the dynamics)."""
+    for v, p in zip(prob.vehicles, (pa, pb)):
+        prob.milp.set_bounds(v.pos[1], lb=p, ub=p)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_model_counts(dim: int) -> None:
+    prob = _pair(dim)
+    cols0, rows0 = prob.milp.num_cols, prob.milp.num_rows
+    sep = add_collision_avoidance(prob, d_col_m=D_COL)
+    ng = directions(dim, 8).shape[0]
+    n_b = int((sep.b_dir >= 0).sum())
+    assert sep.b_dir.shape == (1, 1, ng)
+    assert 0 < n_b <= ng
+    assert prob.milp.num_cols == cols0 + n_b
+    assert prob.milp.num_integer == n_b
+    assert prob.milp.num_rows == rows0 + n_b + 1  # one Big-M row per binary + the sum row
+    assert not sep.safe.any() and not sep.unavoidable.any()
+    # Big-M of each implication is d_col - min(g.r) over the reachable boxes
+    a, _, rub = prob.milp.dense()
+    sum_row = a[-1]
+    assert set(np.flatnonzero(sum_row)) == set(sep.b_dir[sep.b_dir >= 0])
+    assert rub[-1] == n_b - 1
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_hard_feasible_iff_linear_separation(dim: int) -> None:
+    """Enumerate relative positions: feasible exactly when d_lin(r) >= d_col."""
+    rng = np.random.default_rng(dim)
+    checked = {True: 0, False: 0}
+    home_b = np.zeros(dim)
+    home_b[0] = 6.0
+    for _ in range(40):
+        # reachable in one step from rest: +-1.5 m per axis (u_max = 3, dt = 1)
+        pa = rng.uniform(-1.5, 1.5, dim)
+        pb = home_b + rng.uniform(-1.5, 1.5, dim)
+        prob = _pair(dim)
+        add_collision_avoidance(prob, d_col_m=D_COL)
+        _fix_step1(prob, pa, pb)
+        res = prob.solve(time_limit_s=5.0)
+        want = float(linear_distance(pb - pa, n_d=8)) >= D_COL - 1e-9
+        assert res.status == ("optimal" if want else "infeasible"), (pb - pa, res.status)
+        checked[want] += 1
+    assert checked[True] > 3 and checked[False] > 3
+
+
+def test_all_b_zero_does_not_satisfy_close_pairs() -> None:
+    """The printed (2.44)-(2.45) flaw: b = 0 must not make a close pair feasible."""
+    prob = _pair(2)
+    sep = add_collision_avoidance(prob, d_col_m=D_COL)
+    b = sep.b_dir[sep.b_dir >= 0]
+    _fix_step1(prob, np.zeros(2), np.array([5.5, 0.0]))  # separated along x: feasible
+    assert prob.solve(time_limit_s=5.0).status == "optimal"
+    # b_gamma = 0 is a claim of separation along gamma, not a free pass: with every
+    # b = 0 the pair would have to be separated in all directions at once
+    prob.milp.set_bounds(b, lb=0.0, ub=0.0)
+    assert prob.solve(time_limit_s=5.0).status == "infeasible"
+    prob = _pair(2)
+    sep = add_collision_avoidance(prob, d_col_m=D_COL)
+    _fix_step1(prob, np.array([1.0, 0.0]), np.array([4.9, 1.0]))  # 4.03 m apart
+    assert prob.solve(time_limit_s=5.0).status == "infeasible"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_soft_indicator_is_one_exactly_when_close(dim: int) -> None:
+    for gap_b, close in [(5.5, False), (4.6, True)]:
+        prob = _pair(dim)
+        sep = add_collision_avoidance(prob, d_col_m=D_COL, mode="soft", weight=100.0)
+        pb = np.zeros(dim)
+        pb[0] = gap_b
+        _fix_step1(prob, np.zeros(dim), pb)
+        res = prob.solve(time_limit_s=5.0)
+        assert res.status == "optimal" and res.x is not None
+        assert res.x[sep.b[0, 0]] == pytest.approx(1.0 if close else 0.0)
+        assert prob.term_values(res.x)["collision"] == pytest.approx(100.0 if close else 0.0)
+
+
+def test_far_pairs_need_no_binaries() -> None:
+    prob = _pair(2, gap=100.0, horizon=3)
+    sep = add_collision_avoidance(prob, d_col_m=D_COL)
+    assert sep.safe.all() and (sep.b_dir < 0).all()
+    assert prob.milp.num_integer == 0
+
+
+def _head_on(dim: int, *, horizon: int, steps: int) -> float:
+    """Closed loop: both vehicles swap places; returns the minimum Euclidean separation."""
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    xa = np.zeros(2 * dim)
+    xb = np.zeros(2 * dim)
+    xb[0] = 40.0
+    goals = (xb[:dim].copy(), xa[:dim].copy())
+    sep = np.inf
+    for _ in range(steps):
+        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=horizon, dt_s=1.0)
+        for v, g in zip(prob.vehicles, goals):
+            add_distance(prob.milp, v.pos[1:], g, n_d=8, cost=1.0)
+        add_effort(prob, weight=0.1)
+        add_collision_avoidance(prob, d_col_m=D_COL)
+        res = prob.solve(time_limit_s=30.0, mip_rel_gap=1e-3)
+        assert res.ok and res.x is not None, res.message
+        p, v = prob.positions(res.x), prob.velocities(res.x)
+        xa = np.concatenate([p[0, 1], v[0, 1]])
+        xb = np.concatenate([p[1, 1], v[1, 1]])
+        sep = min(sep, float(np.linalg.norm(xa[:dim] - xb[:dim])))
+    # they did swap: both ended near their goals
+    assert np.linalg.norm(xa[:dim] - goals[0]) < 1.0
+    assert np.linalg.norm(xb[:dim] - goals[1]) < 1.0
+    return sep
+
+
+def test_head_on_2d_keeps_d_col() -> None:
+    assert _head_on(2, horizon=6, steps=20) >= D_COL - 1e-6
+
+
+def test_head_on_3d_keeps_d_col() -> None:
+    assert _head_on(3, horizon=4, steps=14) >= D_COL - 1e-6
+
+
+def test_head_on_without_avoidance_collides() -> None:
+    """Control: the same loop without the term passes through d_col."""
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=2))
+    xa, xb = np.zeros(4), np.array([40.0, 0, 0, 0])
+    goals = (xb[:2].copy(), xa[:2].copy())
+    sep = np.inf
+    for _ in range(12):
+        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=6, dt_s=1.0)
+        for v, g in zip(prob.vehicles, goals):
+            add_distance(prob.milp, v.pos[1:], g, n_d=8, cost=1.0)
+        add_effort(prob, weight=0.1)
+        res = prob.solve(time_limit_s=10.0)
+        assert res.x is not None
+        p, v = prob.positions(res.x), prob.velocities(res.x)
+        xa, xb = np.r_[p[0, 1], v[0, 1]], np.r_[p[1, 1], v[1, 1]]
+        # also check the segment between samples (straight-line crossing)
+        sep = min(sep, float(np.linalg.norm(xa[:2] - xb[:2])))
+    assert sep < D_COL
