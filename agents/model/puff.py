@@ -112,7 +112,9 @@ def _terms(theta: ArrayLike, points: ArrayLike, consts: PuffConstants) -> dict[s
                 g2=g2, base=base)
 
 
-def concentration(theta: ArrayLike, points: ArrayLike, consts: PuffConstants) -> NDArray[np.float64]:
+def concentration(
+    theta: ArrayLike, points: ArrayLike, consts: PuffConstants
+) -> NDArray[np.float64]:
     """Concentration C(theta, p) [kg/m^3] at points p = (x, y, z, t), eq. (3.5).
 
     Args:
@@ -127,7 +129,9 @@ def concentration(theta: ArrayLike, points: ArrayLike, consts: PuffConstants) ->
     return np.asarray(s["base"] * (s["g1"] + s["g2"]))
 
 
-def sensitivities(theta: ArrayLike, points: ArrayLike, consts: PuffConstants) -> NDArray[np.float64]:
+def sensitivities(
+    theta: ArrayLike, points: ArrayLike, consts: PuffConstants
+) -> NDArray[np.float64]:
     """Analytic gradient dC/dtheta at each point, eq. (3.26).
 
     Returns:
@@ -146,7 +150,8 @@ def sensitivities(theta: ArrayLike, points: ArrayLike, consts: PuffConstants) ->
     d_y0 = c * b / (2.0 * kx * dt)
     d_z0 = base * (g1 * zm - g2 * zp) / (2.0 * kz * dt)
     # dC/d(dt); dt = t - t0 so dC/dt0 = -dC/d(dt).
-    d_dt = c * (-1.5 / dt + (a * s["vx"] + b * s["vy"]) / (2.0 * kx * dt) + r2 / (4.0 * kx * dt * dt))
+    advect = (a * s["vx"] + b * s["vy"]) / (2.0 * kx * dt)
+    d_dt = c * (-1.5 / dt + advect + r2 / (4.0 * kx * dt * dt))
     d_dt = d_dt + base * (g1 * zm * zm + g2 * zp * zp) / (4.0 * kz * dt * dt)
     return np.stack([d_q, d_kx, d_x0, d_y0, d_z0, -d_dt], axis=-1)
 
