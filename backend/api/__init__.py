@@ -1,0 +1,1 @@
+"""The REST API: ``deps.py`` (dependencies), ``routes/<resource>.py``, ``main.py`` (router)."""

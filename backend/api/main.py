@@ -1,0 +1,14 @@
+"""The /api router: every resource's routes."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from backend.api.routes import checkpoints, data, health, lifecycle, missions
+
+api_router = APIRouter()
+api_router.include_router(health.router)
+api_router.include_router(missions.router)
+api_router.include_router(checkpoints.router)
+api_router.include_router(lifecycle.router)
+api_router.include_router(data.router)

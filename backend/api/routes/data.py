@@ -1,0 +1,198 @@
+"""/api/missions/{id}/telemetry|measurements|estimates|designs|events|result, CSV export.
+
+Streams are ordered by mission time ``t`` (ties by id) and filtered by an
+inclusive ``t_min``/``t_max`` [s] range and ``vehicle`` (repeatable). Events
+are ordered as recorded and filtered by ``kind``, ``vehicle`` and wall-clock
+``since``/``until``. All lists page with ``limit`` and ``cursor``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import StreamingResponse
+from pydantic import BaseModel
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.api.deps import MissionId, ReaderDep, SessionDep
+from backend.api.responses import READ
+from backend.crud import data as crud
+from backend.crud.errors import InvalidError, NotFoundError
+from backend.crud.missions import check_storable, get_mission
+from backend.schemas.common import Page
+from backend.schemas.data import (
+    DesignPublic,
+    EstimatePublic,
+    EventPublic,
+    MeasurementPublic,
+    TelemetryPublic,
+)
+
+router = APIRouter(prefix="/missions/{mission_id}", tags=["data"])
+
+VehicleQuery = Annotated[
+    list[Annotated[str, Query(max_length=64)]] | None,
+    Query(description="only these vehicles (repeat the parameter for several)", max_length=64),
+]
+TimeQuery = Annotated[float | None, Query(allow_inf_nan=False, description="mission time [s]")]
+Limit = Annotated[int, Query(ge=1, le=5000, description="page size")]
+Cursor = Annotated[str | None, Query(max_length=200, description="`next_cursor` of the last page")]
+
+CSV_HEADER = "x,y,z,t,value\n"
+CSV_CHUNK_ROWS = 5000
+
+
+def _vehicles(vehicle: list[str] | None) -> list[str]:
+    vehicles = vehicle or []
+    check_storable(vehicles, ("query", "vehicle"))
+    return vehicles
+
+
+def _stream_page(
+    db: Session,
+    stream: str,
+    schema: type[BaseModel],
+    mission_id: int,
+    vehicle: list[str] | None,
+    t_min: float | None,
+    t_max: float | None,
+    cursor: str | None,
+    limit: int,
+) -> dict[str, Any]:
+    get_mission(db, mission_id)
+    rows, next_cursor = crud.query_stream(
+        db, stream, mission_id, vehicles=_vehicles(vehicle), t_min=t_min, t_max=t_max,
+        cursor=cursor, limit=limit,
+    )
+    return {"items": [schema.model_validate(r) for r in rows], "next_cursor": next_cursor}
+
+
+@router.get("/telemetry", response_model=Page[TelemetryPublic], responses=READ)
+def telemetry(
+    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+    t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
+) -> Any:
+    """Vehicle states (position, velocity, mode, battery) over mission time."""
+    return _stream_page(db, "telemetry", TelemetryPublic, mission_id, vehicle, t_min, t_max,
+                        cursor, limit)
+
+
+@router.get("/measurements", response_model=Page[MeasurementPublic], responses=READ)
+def measurements(
+    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+    t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
+) -> Any:
+    """Concentration readings with position and sigma."""
+    return _stream_page(db, "measurements", MeasurementPublic, mission_id, vehicle, t_min, t_max,
+                        cursor, limit)
+
+
+@router.get("/estimates", response_model=Page[EstimatePublic], responses=READ)
+def estimates(
+    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+    t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
+) -> Any:
+    """Each vehicle's release estimate theta = (Q, Kx, x0, y0, z0, t0) over time."""
+    return _stream_page(db, "estimates", EstimatePublic, mission_id, vehicle, t_min, t_max,
+                        cursor, limit)
+
+
+@router.get("/designs", response_model=Page[DesignPublic], responses=READ)
+def designs(
+    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+    t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
+) -> Any:
+    """Designed waypoint sequences."""
+    return _stream_page(db, "designs", DesignPublic, mission_id, vehicle, t_min, t_max,
+                        cursor, limit)
+
+
+def _utc(value: datetime | None, name: str) -> datetime | None:
+    if value is None:
+        return None
+    try:
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+    except (OverflowError, ValueError):
+        raise InvalidError(f"{name}: not a representable UTC time", loc=("query", name)) from None
+
+
+@router.get("/events", response_model=Page[EventPublic], responses=READ)
+def events(
+    db: SessionDep,
+    _: ReaderDep,
+    mission_id: MissionId,
+    kind: Annotated[
+        list[Annotated[str, Query(max_length=32)]] | None, Query(max_length=64)
+    ] = None,
+    vehicle: VehicleQuery = None,
+    since: Annotated[datetime | None, Query(description="UTC (naive = UTC)")] = None,
+    until: Annotated[datetime | None, Query(description="UTC (naive = UTC)")] = None,
+    cursor: Cursor = None,
+    limit: Limit = 1000,
+) -> Any:
+    """Launch, commands, checkpoint edits, faults, vehicle lost/back, solver fallbacks."""
+    get_mission(db, mission_id)
+    kinds = kind or []
+    check_storable(kinds, ("query", "kind"))
+    rows, next_cursor = crud.query_events(
+        db, mission_id, kinds=kinds, vehicles=_vehicles(vehicle),
+        since=_utc(since, "since"), until=_utc(until, "until"), cursor=cursor, limit=limit,
+    )
+    return {"items": [EventPublic.model_validate(r) for r in rows], "next_cursor": next_cursor}
+
+
+@router.get(
+    "/result",
+    response_model=dict[str, Any],
+    responses=READ,
+    summary="The result document (DESIGN 2.3); 404 until the mission has one",
+)
+def result(db: SessionDep, _: ReaderDep, mission_id: MissionId) -> dict[str, Any]:
+    mission = get_mission(db, mission_id)
+    if mission.result is None:
+        raise NotFoundError(f"mission {mission_id} has no result yet (status {mission.status})")
+    return mission.result
+
+
+def _csv_rows(
+    factory: sessionmaker[Session], mission_id: int, vehicles: list[str],
+    t_min: float | None, t_max: float | None,
+) -> Iterator[str]:
+    yield CSV_HEADER
+    cursor: str | None = None
+    while True:
+        with factory() as db:
+            rows, cursor = crud.query_stream(
+                db, "measurements", mission_id, vehicles=vehicles, t_min=t_min, t_max=t_max,
+                cursor=cursor, limit=CSV_CHUNK_ROWS,
+            )
+        yield "".join(f"{r.x!r},{r.y!r},{r.z!r},{r.t!r},{r.value!r}\n" for r in rows)
+        if cursor is None:
+            return
+
+
+@router.get(
+    "/measurements.csv",
+    responses={**READ, 200: {"content": {"text/csv": {}}, "description": "x,y,z,t,value"}},
+    response_class=StreamingResponse,
+    summary="Measurements as CSV in the `skyplume estimate` input format",
+)
+def measurements_csv(
+    request: Request, db: SessionDep, _: ReaderDep, mission_id: MissionId,
+    vehicle: VehicleQuery = None, t_min: TimeQuery = None, t_max: TimeQuery = None,
+) -> StreamingResponse:
+    """Header ``x,y,z,t,value``; ENU metres, mission seconds; in time order."""
+    get_mission(db, mission_id)
+    vehicles = _vehicles(vehicle)
+    if t_min is not None and t_max is not None and t_min > t_max:
+        raise InvalidError("t_min: must not exceed t_max", loc=("query", "t_min"))
+    db.close()
+    factory: sessionmaker[Session] = request.app.state.session_factory
+    return StreamingResponse(
+        _csv_rows(factory, mission_id, vehicles, t_min, t_max),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="mission-{mission_id}.csv"'},
+    )

@@ -1,0 +1,186 @@
+"""/api/missions: create from a scenario document, list, get, update, delete, clone."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Query, Response, status
+
+from backend.api.deps import MissionId, OperatorDep, ReaderDep, SessionDep, VehicleIdPath
+from backend.api.responses import READ, WRITE, errors
+from backend.crud import missions as crud
+from backend.crud.errors import InvalidError, NotFoundError
+from backend.db.ingest import sequence_gaps
+from backend.models import Mission, MissionStatus
+from backend.schemas.common import CursorError, Page, decode_cursor, encode_cursor
+from backend.schemas.data import SequencePublic
+from backend.schemas.mission import (
+    MissionClone,
+    MissionCreate,
+    MissionPublic,
+    MissionSummary,
+    MissionUpdate,
+    VehiclePublic,
+)
+
+router = APIRouter(prefix="/missions", tags=["missions"])
+
+
+def mission_public(mission: Mission) -> MissionPublic:
+    return MissionPublic(
+        id=mission.id,
+        name=mission.name,
+        status=MissionStatus(mission.status),
+        created_at=mission.created_at,
+        updated_at=mission.updated_at,
+        started_at=mission.started_at,
+        finished_at=mission.finished_at,
+        checkpoint_version=mission.checkpoint_version,
+        has_result=mission.result is not None,
+        scenario=mission.scenario,
+        vehicles=[VehiclePublic.model_validate(v) for v in mission.vehicles],
+        acknowledged_version=crud.acknowledged_version(mission),
+    )
+
+
+def _summary(mission: Mission) -> MissionSummary:
+    return MissionSummary(
+        id=mission.id,
+        name=mission.name,
+        status=MissionStatus(mission.status),
+        created_at=mission.created_at,
+        updated_at=mission.updated_at,
+        started_at=mission.started_at,
+        finished_at=mission.finished_at,
+        checkpoint_version=mission.checkpoint_version,
+        has_result=mission.result is not None,
+    )
+
+
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    response_model=MissionPublic,
+    responses=errors(401, 403),
+    summary="Create a draft mission from a scenario document",
+)
+def create_mission(
+    db: SessionDep, principal: OperatorDep, scenario: Annotated[MissionCreate, Body()]
+) -> MissionPublic:
+    """The body is the scenario document (DESIGN 2.2); errors name the field."""
+    return mission_public(crud.create_mission(db, scenario, actor=principal.name))
+
+
+@router.get("", response_model=Page[MissionSummary], responses=errors(401))
+def list_missions(
+    db: SessionDep,
+    _: ReaderDep,
+    status_: Annotated[
+        list[MissionStatus] | None, Query(alias="status", description="any of these")
+    ] = None,
+    name: Annotated[
+        str | None, Query(max_length=200, description="case-insensitive substring")
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    cursor: Annotated[str | None, Query(max_length=200)] = None,
+) -> Page[MissionSummary]:
+    """Missions, newest first."""
+    before_id: int | None = None
+    if cursor is not None:
+        try:
+            before_id = int(decode_cursor(cursor, kinds=(int,))[0])
+        except CursorError as exc:
+            raise InvalidError(str(exc), loc=("query", "cursor")) from None
+    if name is not None:
+        crud.check_storable(name, ("query", "name"))
+    rows, next_id = crud.list_missions(
+        db, status=status_ or (), name=name, limit=limit, before_id=before_id
+    )
+    return Page(
+        items=[_summary(m) for m in rows],
+        next_cursor=encode_cursor(next_id) if next_id is not None else None,
+    )
+
+
+@router.get("/{mission_id}", response_model=MissionPublic, responses=READ)
+def get_mission(db: SessionDep, _: ReaderDep, mission_id: MissionId) -> MissionPublic:
+    return mission_public(crud.get_mission(db, mission_id))
+
+
+@router.put(
+    "/{mission_id}",
+    response_model=MissionPublic,
+    responses=WRITE,
+    summary="Replace a draft mission's scenario document",
+)
+def update_mission(
+    db: SessionDep,
+    principal: OperatorDep,
+    mission_id: MissionId,
+    scenario: Annotated[MissionUpdate, Body()],
+) -> MissionPublic:
+    """Only before launch (409 otherwise); checkpoint changes enter their history."""
+    return mission_public(crud.update_mission(db, mission_id, scenario, actor=principal.name))
+
+
+@router.delete(
+    "/{mission_id}", status_code=status.HTTP_204_NO_CONTENT, responses=WRITE
+)
+def delete_mission(db: SessionDep, _: OperatorDep, mission_id: MissionId) -> Response:
+    """Delete a mission and all its data; not while running or paused (409)."""
+    crud.delete_mission(db, mission_id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.post(
+    "/{mission_id}/clone",
+    status_code=status.HTTP_201_CREATED,
+    response_model=MissionPublic,
+    responses=errors(401, 403, 404, 409),
+)
+def clone_mission(
+    db: SessionDep,
+    principal: OperatorDep,
+    mission_id: MissionId,
+    body: Annotated[MissionClone | None, Body()] = None,
+) -> MissionPublic:
+    """A new draft with this mission's current document (edited checkpoints included)."""
+    name = body.name if body is not None else None
+    return mission_public(crud.clone_mission(db, mission_id, name=name, actor=principal.name))
+
+
+@router.get("/{mission_id}/vehicles", response_model=list[VehiclePublic], responses=READ)
+def list_vehicles(db: SessionDep, _: ReaderDep, mission_id: MissionId) -> list[VehiclePublic]:
+    """Each vehicle: alive, mode, last seen, acknowledged checkpoint version."""
+    mission = crud.get_mission(db, mission_id)
+    return [VehiclePublic.model_validate(v) for v in mission.vehicles]
+
+
+@router.get(
+    "/{mission_id}/vehicles/{vehicle_id}/sequence",
+    response_model=SequencePublic,
+    responses=READ,
+    summary="Stored sequence numbers and gaps of one vehicle's stream",
+)
+def vehicle_sequence(
+    db: SessionDep,
+    _: ReaderDep,
+    mission_id: MissionId,
+    vehicle_id: VehicleIdPath,
+    stream: Annotated[
+        str, Query(pattern="^(telemetry|measurements|estimates|designs)$")
+    ] = "telemetry",
+) -> SequencePublic:
+    mission = crud.get_mission(db, mission_id)
+    if not any(v.vehicle_id == vehicle_id for v in mission.vehicles):
+        raise NotFoundError(f"mission {mission_id} has no vehicle {vehicle_id!r}")
+    summary = sequence_gaps(db, stream, mission_id, vehicle_id)
+    return SequencePublic(
+        stream=stream,
+        vehicle_id=vehicle_id,
+        count=summary.count,
+        first=summary.first,
+        last=summary.last,
+        missing=summary.missing,
+        gaps=list(summary.gaps),
+    )

@@ -1,0 +1,1 @@
+"""Settings, security and the ports (protocols) the service's adapters implement."""

@@ -1,0 +1,6 @@
+"""Database operations shared by the routes, the CLI and (later) the bridge.
+
+Functions take a :class:`sqlalchemy.orm.Session`, raise
+:class:`backend.crud.errors.ServiceError` subclasses for what a caller did wrong,
+and leave committing to the caller unless their docstring says otherwise.
+"""

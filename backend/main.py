@@ -1,0 +1,141 @@
+"""The FastAPI application: ``create_app()`` wires settings, database and ports.
+
+Run it with ``skyplume serve`` or ``uvicorn --factory backend.main:create_app``.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+from sqlalchemy import Engine
+from sqlalchemy.exc import DataError, IntegrityError, OperationalError
+
+from backend.api.main import api_router
+from backend.core.config import Settings, get_settings
+from backend.core.ports import EditPublisher, InMemoryEditPublisher, MissionSupervisor
+from backend.crud.errors import InvalidError, ServiceError
+from backend.db import migrate
+from backend.db.engine import create_db_engine, make_session_factory
+
+logger = logging.getLogger(__name__)
+
+API_PREFIX = "/api"
+# "Value error, vehicles.1.start: ..." from a model-level scenario check.
+_DOTTED_MESSAGE = re.compile(r"^(?:Value error, )?([A-Za-z_][\w]*(?:\.[\w]+)*): (.+)$", re.S)
+
+
+_VEHICLE_TAGS = ("quadrotor", "fixed_wing")
+
+
+def _refine(error: dict[str, Any]) -> dict[str, Any]:
+    """Name the field the way the scenario document does.
+
+    A model-level check reports ``loc == ["body"]`` with a message starting
+    ``vehicles.1.start: ...``; the path moves into ``loc``. The discriminator tag
+    pydantic inserts for the vehicle union (``vehicles.0.quadrotor.v_max``) is
+    dropped.
+    """
+    loc = [p for i, p in enumerate(error.get("loc", ()))
+           if not (p in _VEHICLE_TAGS and i >= 1 and isinstance(error["loc"][i - 1], int))]
+    match = _DOTTED_MESSAGE.match(str(error.get("msg", "")))
+    if match and loc == ["body"]:
+        parts: list[str | int] = [int(p) if p.isdigit() else p for p in match.group(1).split(".")]
+        refined = {k: v for k, v in error.items() if k not in ("input", "ctx")}
+        return {**refined, "loc": ["body", *parts], "msg": match.group(2)}
+    return {**error, "loc": loc}
+
+
+def _install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [_refine(dict(e)) for e in exc.errors()]
+        return JSONResponse(status_code=422, content={"detail": jsonable_encoder(errors)})
+
+    @app.exception_handler(ServiceError)
+    async def _service(_: Request, exc: ServiceError) -> JSONResponse:
+        if isinstance(exc, InvalidError):
+            detail = [{"loc": list(exc.loc), "msg": exc.message, "type": "value_error"}]
+            return JSONResponse(status_code=422, content={"detail": detail})
+        return JSONResponse(status_code=exc.status_code, content={"detail": exc.message})
+
+    @app.exception_handler(DataError)
+    async def _data(_: Request, exc: DataError) -> JSONResponse:
+        logger.info("database refused a value: %s", exc.orig)
+        return JSONResponse(status_code=422, content={"detail": "a value cannot be stored"})
+
+    @app.exception_handler(IntegrityError)
+    async def _integrity(_: Request, exc: IntegrityError) -> JSONResponse:
+        logger.info("integrity conflict: %s", exc.orig)
+        return JSONResponse(
+            status_code=409, content={"detail": "conflicts with a concurrent change; retry"}
+        )
+
+    @app.exception_handler(OperationalError)
+    async def _operational(_: Request, exc: OperationalError) -> JSONResponse:
+        logger.error("database unavailable: %s", exc.orig)
+        return JSONResponse(status_code=503, content={"detail": "database unavailable"})
+
+
+def create_app(
+    settings: Settings | None = None,
+    *,
+    engine: Engine | None = None,
+    publisher: EditPublisher | None = None,
+    supervisor: MissionSupervisor | None = None,
+) -> FastAPI:
+    """Build the service.
+
+    Args:
+        settings: defaults to the environment (:func:`get_settings`).
+        engine: an existing engine (tests); otherwise one for ``settings.database_url``,
+            disposed when the app shuts down.
+        publisher: where checkpoint edits go; an :class:`InMemoryEditPublisher`
+            until the Zenoh bridge provides one.
+        supervisor: what launches and commands agents; ``None`` makes the
+            lifecycle endpoints answer 501.
+    """
+    settings = settings or get_settings()
+    own_engine = engine is None
+    db_engine = engine if engine is not None else create_db_engine(settings.database_url)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        if settings.migrate_on_start:
+            migrate.upgrade(db_engine)
+        yield
+        if own_engine:
+            db_engine.dispose()
+
+    app = FastAPI(
+        title="skyplume mission service",
+        version="0.1.0",
+        description="Missions, checkpoints, lifecycle and mission data. "
+        "Authenticate with `Authorization: Bearer <token>` (see `skyplume token`).",
+        lifespan=lifespan,
+        docs_url="/docs",
+        openapi_url="/openapi.json",
+    )
+    app.state.settings = settings
+    app.state.engine = db_engine
+    app.state.session_factory = make_session_factory(db_engine)
+    app.state.publisher = publisher if publisher is not None else InMemoryEditPublisher()
+    app.state.supervisor = supervisor
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    _install_handlers(app)
+    app.include_router(api_router, prefix=API_PREFIX)
+    return app

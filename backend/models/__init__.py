@@ -1,0 +1,41 @@
+"""The ORM tables; importing this package registers all of them on ``Base.metadata``."""
+
+from backend.models.base import Base, utcnow
+from backend.models.data import Estimate, Measurement, Telemetry, WaypointDesign
+from backend.models.event import Event, EventKind
+from backend.models.mission import (
+    STATUS_VALUES,
+    Checkpoint,
+    CheckpointEdit,
+    Mission,
+    MissionStatus,
+    Vehicle,
+)
+from backend.models.token import ApiToken
+
+#: Per-vehicle streams by the name used in the API and the ingest helpers.
+STREAMS = {
+    "telemetry": Telemetry,
+    "measurements": Measurement,
+    "estimates": Estimate,
+    "designs": WaypointDesign,
+}
+
+__all__ = [
+    "STATUS_VALUES",
+    "STREAMS",
+    "ApiToken",
+    "Base",
+    "Checkpoint",
+    "CheckpointEdit",
+    "Estimate",
+    "Event",
+    "EventKind",
+    "Measurement",
+    "Mission",
+    "MissionStatus",
+    "Telemetry",
+    "Vehicle",
+    "WaypointDesign",
+    "utcnow",
+]

@@ -1,0 +1,153 @@
+"""Missions, their vehicles, checkpoints and the checkpoints' edit history."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from backend.models.base import Base, utcnow
+
+
+class MissionStatus(StrEnum):
+    """Lifecycle of a mission (DESIGN: ``draft`` ... ``failed``)."""
+
+    draft = "draft"
+    running = "running"
+    paused = "paused"
+    finished = "finished"
+    stopped = "stopped"
+    failed = "failed"
+
+
+STATUS_VALUES = tuple(s.value for s in MissionStatus)
+_STATUS_CHECK = "status IN (" + ", ".join(f"'{s}'" for s in STATUS_VALUES) + ")"
+
+
+class Mission(Base):
+    """A mission: its scenario document (DESIGN 2.2), status and times.
+
+    ``scenario`` is the current document; checkpoint edits keep its
+    ``checkpoints`` list in step with the ``checkpoints`` table, so a clone or a
+    launch always sees the edited set. ``checkpoint_version`` counts edits of the
+    set (1 = as created).
+    """
+
+    __tablename__ = "missions"
+    __table_args__ = (CheckConstraint(_STATUS_CHECK, name="status"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), index=True)
+    status: Mapped[str] = mapped_column(String(16), default=MissionStatus.draft.value, index=True)
+    scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
+    checkpoint_version: Mapped[int] = mapped_column(Integer, default=1)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(
+        DateTime(timezone=True), default=utcnow, onupdate=utcnow
+    )
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    result_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+
+    vehicles: Mapped[list[Vehicle]] = relationship(
+        back_populates="mission",
+        cascade="all, delete-orphan",
+        passive_deletes=True,
+        order_by="Vehicle.id",
+    )
+    checkpoints: Mapped[list[Checkpoint]] = relationship(
+        back_populates="mission",
+        cascade="all, delete-orphan",
+        passive_deletes=True,
+        order_by="Checkpoint.id",
+    )
+
+
+class Vehicle(Base):
+    """A vehicle of a mission and what the bridge last heard of it."""
+
+    __tablename__ = "vehicles"
+    __table_args__ = (UniqueConstraint("mission_id", "vehicle_id"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    # The UNIQUE (mission_id, ...) constraint below also indexes mission_id.
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
+    vehicle_id: Mapped[str] = mapped_column(String(64))
+    kind: Mapped[str] = mapped_column(String(32))
+    alive: Mapped[bool] = mapped_column(default=False)
+    mode: Mapped[str | None] = mapped_column(String(32))
+    last_seen: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    acked_checkpoint_version: Mapped[int | None] = mapped_column(Integer)
+
+    mission: Mapped[Mission] = relationship(back_populates="vehicles")
+
+
+class Checkpoint(Base):
+    """A checkpoint as the operator set it; ``checkpoint_id`` is the client's id."""
+
+    __tablename__ = "checkpoints"
+    __table_args__ = (UniqueConstraint("mission_id", "checkpoint_id"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    # The UNIQUE (mission_id, ...) constraint below also indexes mission_id.
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
+    checkpoint_id: Mapped[str] = mapped_column(String(64))
+    x: Mapped[float] = mapped_column(Float)
+    y: Mapped[float] = mapped_column(Float)
+    z: Mapped[float] = mapped_column(Float)
+    penalty: Mapped[float] = mapped_column(Float)
+    priority: Mapped[float] = mapped_column(Float)
+    #: The set version in which this checkpoint last changed.
+    version: Mapped[int] = mapped_column(Integer)
+    updated_at: Mapped[datetime] = mapped_column(
+        DateTime(timezone=True), default=utcnow, onupdate=utcnow
+    )
+
+    mission: Mapped[Mission] = relationship(back_populates="checkpoints")
+
+    def document(self) -> dict[str, Any]:
+        """The checkpoint as it appears in the scenario document."""
+        return {
+            "id": self.checkpoint_id,
+            "position": [self.x, self.y, self.z],
+            "penalty": self.penalty,
+            "priority": self.priority,
+        }
+
+
+class CheckpointEdit(Base):
+    """One edit of a checkpoint: who, when, which set version, old and new values.
+
+    Rows outlive the checkpoint (a deleted checkpoint keeps its history), so
+    they reference the mission and the client's checkpoint id, not the row.
+    """
+
+    __tablename__ = "checkpoint_edits"
+    __table_args__ = (
+        CheckConstraint("action IN ('add', 'edit', 'delete')", name="action"),
+        Index("ix_checkpoint_edits_mission_checkpoint", "mission_id", "checkpoint_id", "id"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
+    checkpoint_id: Mapped[str] = mapped_column(String(64))
+    version: Mapped[int] = mapped_column(Integer)
+    action: Mapped[str] = mapped_column(String(8))
+    actor: Mapped[str] = mapped_column(String(200))
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    old: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    new: Mapped[dict[str, Any] | None] = mapped_column(JSON)

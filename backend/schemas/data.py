@@ -1,0 +1,75 @@
+"""What the agents produced, as the data endpoints return it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field
+
+from backend.schemas.common import PublicModel, UtcDatetime
+
+
+class _StreamRow(PublicModel):
+    id: int
+    vehicle_id: str
+    seq: int = Field(description="the vehicle's message sequence number")
+    t: float = Field(description="mission time [s]")
+    received_at: UtcDatetime
+
+
+class TelemetryPublic(_StreamRow):
+    x: float
+    y: float
+    z: float
+    vx: float
+    vy: float
+    vz: float
+    mode: str | None
+    battery: float | None
+    extra: dict[str, Any] | None
+
+
+class MeasurementPublic(_StreamRow):
+    x: float
+    y: float
+    z: float
+    value: float
+    sigma: float | None
+
+
+class EstimatePublic(_StreamRow):
+    theta: list[float] = Field(description="(Q, Kx, x0, y0, z0, t0)")
+    covariance: list[list[float]] | None
+    n_measurements: int
+    extra: dict[str, Any] | None
+
+
+class DesignPublic(_StreamRow):
+    waypoints: list[list[float]] = Field(description="[[x, y, z, t], ...] ENU m, mission s")
+    criterion: str | None
+    status: str | None
+    extra: dict[str, Any] | None
+
+
+class EventPublic(PublicModel):
+    id: int
+    at: UtcDatetime
+    t: float | None
+    kind: str
+    vehicle_id: str | None
+    seq: int | None
+    actor: str | None
+    message: str
+    data: dict[str, Any] | None
+
+
+class SequencePublic(PublicModel):
+    """Stored sequence numbers of one vehicle's stream."""
+
+    stream: str
+    vehicle_id: str
+    count: int
+    first: int | None
+    last: int | None
+    missing: int
+    gaps: list[tuple[int, int]] = Field(description="missing inclusive ranges [from, to]")
