@@ -142,27 +142,57 @@ def add_distance(
     p = np.atleast_2d(np.asarray(pos, dtype=np.int64))
     k, dim = p.shape
     g = directions(dim, n_d)
-    nd = g.shape[0]
-    t = np.broadcast_to(np.asarray(target, dtype=float), (k, dim))
-    if other is None:
-        idx = np.broadcast_to(p[:, None, :], (k, nd, dim)).reshape(k * nd, dim)
-        cof = np.broadcast_to(g[None, :, :], (k, nd, dim)).reshape(k * nd, dim)
-    else:
+    t = np.asarray(target, dtype=float)
+    if other is not None:
         q = np.atleast_2d(np.asarray(other, dtype=np.int64))
-        pq = np.concatenate([p, q], axis=1)
-        idx = np.broadcast_to(pq[:, None, :], (k, nd, 2 * dim)).reshape(k * nd, 2 * dim)
-        gg = np.concatenate([g, -g], axis=1)
-        cof = np.broadcast_to(gg[None, :, :], (k, nd, 2 * dim)).reshape(k * nd, 2 * dim)
-    const = -(t @ g.T).reshape(k * nd)  # g.(p - t) = g.p - g.t
-    lo, hi = milp.expr_bounds(idx, cof, const)
+        p = np.concatenate([p, q], axis=1)
+        g_row = np.concatenate([g, -g], axis=1)
+    else:
+        g_row = g
+    gt = (t @ g.T) if t.ndim == 1 else (np.broadcast_to(t, (k, dim)) @ g.T)
+    return _add_distance_rows(milp, p, g_row, gt, k, cost)
+
+
+def _add_distance_rows(milp: Milp, p: IntArray, g_row: FloatArray, gt: FloatArray, k: int,
+                       cost: ArrayLike) -> IntArray:
+    """Rows ``g_row . x[p[r]] - d_r <= gt`` for every ``r < k`` and direction."""
+    nd, w = g_row.shape
+    idx = np.repeat(p, nd, axis=0)  # (k*nd, w)
+    cof = np.tile(g_row, (k, 1))
+    ub = np.broadcast_to(gt, (k, nd)).reshape(-1)
+    lo, hi = milp.expr_bounds(idx, cof, -ub)
     d_lb = np.maximum(lo.reshape(k, nd).max(axis=1), 0.0)
-    d_ub = hi.reshape(k, nd).max(axis=1)
-    d = milp.add_vars(k, lb=d_lb, ub=np.maximum(d_ub, d_lb), cost=cost)
-    dd = np.repeat(d, nd)
-    # g.p - d <= g.t
-    milp.add_rows(np.concatenate([idx, dd[:, None]], axis=1),
-                  np.concatenate([cof, -np.ones((k * nd, 1))], axis=1), ub=-const)
+    d_ub = np.maximum(hi.reshape(k, nd).max(axis=1), d_lb)
+    d = milp.add_vars(k, lb=d_lb, ub=d_ub, cost=cost)
+    idx_d = np.concatenate([idx, np.repeat(d, nd)[:, None]], axis=1)
+    cof_d = np.concatenate([cof, np.full((k * nd, 1), -1.0)], axis=1)
+    milp.add_rows(idx_d, cof_d, ub=ub)
     return d
+
+
+def add_point_distances(
+    milp: Milp, pos: ArrayLike, points: ArrayLike, *, n_d: int, cost: ArrayLike = 0.0
+) -> IntArray:
+    """Distances from one trajectory to several fixed points in one call.
+
+    Args:
+        milp: model to extend.
+        pos: position columns ``(K, dim)``.
+        points: fixed points [m], shape ``(C, dim)``.
+        n_d: hyperplanes per plane.
+        cost: objective coefficient(s) broadcast to ``(C, K)``.
+
+    Returns:
+        Distance columns of shape ``(C, K)`` (same bounds as :func:`add_distance`).
+    """
+    p = np.atleast_2d(np.asarray(pos, dtype=np.int64))
+    k, dim = p.shape
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    c = pts.shape[0]
+    g = directions(dim, n_d)
+    gt = np.repeat(pts @ g.T, k, axis=0)  # (C*K, nd)
+    cst = np.broadcast_to(np.asarray(cost, dtype=float), (c, k)).reshape(-1)
+    return _add_distance_rows(milp, np.tile(p, (c, 1)), g, gt, c * k, cst).reshape(c, k)
 
 
 def work_area_rows(
@@ -184,9 +214,9 @@ def work_area_rows(
     k = p.shape[0]
     g = directions(2, n_d)
     c = np.asarray(center, dtype=float)
-    idx = np.broadcast_to(p[:, None, :], (k, n_d, 2)).reshape(k * n_d, 2)
-    cof = np.broadcast_to(g[None], (k, n_d, 2)).reshape(k * n_d, 2)
-    ub = np.broadcast_to(radius_m + g @ c, (k, n_d)).reshape(-1)
+    idx = np.repeat(p, n_d, axis=0)
+    cof = np.tile(g, (k, 1))
+    ub = np.tile(radius_m + g @ c, k)
     return milp.add_rows(idx, cof, ub=ub)
 
 

@@ -92,7 +92,10 @@ class VehicleModel(Protocol):
 
 
 def _per_axis(value: float | tuple[float, ...] | ArrayLike, dim: int, name: str) -> FloatArray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (dim,)).astype(float)
+    arr = np.asarray(value, dtype=float)
+    arr = np.full(dim, float(arr)) if arr.ndim == 0 else arr.astype(float)
+    if arr.shape != (dim,):
+        raise ValueError(f"{name} must be a scalar or have {dim} entries, got {arr.shape}")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be finite and > 0 per axis, got {arr}")
     return arr
@@ -196,26 +199,28 @@ def reachable_bounds(
     dim = x.size // 2
     vm = np.broadcast_to(np.asarray(v_max, dtype=float), (dim,))
     um = np.broadcast_to(np.asarray(u_max, dtype=float), (dim,))
-    n = horizon
-    p_lo = np.empty((n + 1, dim))
-    p_hi = np.empty((n + 1, dim))
-    v_lo = np.empty((n + 1, dim))
-    v_hi = np.empty((n + 1, dim))
-    p_lo[0] = p_hi[0] = x[:dim]
-    v_lo[0] = v_hi[0] = x[dim:]
-    k = np.arange(n + 1)[:, None]
-    v_lim = np.maximum(vm[None, :], np.abs(x[dim:])[None, :] - k * dt_s * um[None, :])
-    for s in range(n):
-        lo = np.maximum(v_lo[s] - dt_s * um, -v_lim[s + 1])
-        hi = np.minimum(v_hi[s] + dt_s * um, v_lim[s + 1])
-        v_lo[s + 1], v_hi[s + 1] = lo, hi
-        if discretization == "euler":
-            p_lo[s + 1] = p_lo[s] + dt_s * v_lo[s]
-            p_hi[s + 1] = p_hi[s] + dt_s * v_hi[s]
-        else:
-            # p+ = p + dt (v + v+)/2 for the exact discretization
-            p_lo[s + 1] = p_lo[s] + 0.5 * dt_s * (v_lo[s] + v_lo[s + 1])
-            p_hi[s + 1] = p_hi[s] + 0.5 * dt_s * (v_hi[s] + v_hi[s + 1])
+    v0 = x[dim:]
+    k = np.arange(horizon + 1, dtype=float)[:, None]
+    ramp = k * dt_s * um[None, :]
+    v_lim = np.maximum(vm[None, :], np.abs(v0)[None, :] - ramp)
+    # v_hi[k] = min_{j<=k} (lim_j + (k - j) dt u_max), lim_0 = v0: a min-plus scan
+    up = v_lim.copy()
+    up[0] = v0
+    v_hi = np.minimum.accumulate(up - ramp, axis=0) + ramp
+    v_hi = np.minimum(v_hi, np.where(k > 0, v_lim, np.inf))
+    dn = -v_lim
+    dn[0] = v0
+    v_lo = np.maximum.accumulate(dn + ramp, axis=0) - ramp
+    v_lo = np.maximum(v_lo, np.where(k > 0, -v_lim, -np.inf))
+    p0 = x[:dim][None, :]
+    if discretization == "euler":
+        inc_lo, inc_hi = dt_s * v_lo[:-1], dt_s * v_hi[:-1]
+    else:
+        # p+ = p + dt (v + v+)/2 for the exact discretization
+        inc_lo = 0.5 * dt_s * (v_lo[:-1] + v_lo[1:])
+        inc_hi = 0.5 * dt_s * (v_hi[:-1] + v_hi[1:])
+    p_lo = np.concatenate([p0, p0 + np.cumsum(inc_lo, axis=0)])
+    p_hi = np.concatenate([p0, p0 + np.cumsum(inc_hi, axis=0)])
     return p_lo, p_hi, v_lo, v_hi
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import highspy
 import numpy as np
@@ -89,6 +89,19 @@ class MilpResult:
         return self.status in ("optimal", "feasible")
 
 
+_SCALARS = (int, float, np.integer, np.floating)
+
+
+def _fill(value: ArrayLike, shape: tuple[int, ...], dtype: type = np.float64) -> NDArray[Any]:
+    """``value`` broadcast to ``shape`` (read-only view or fresh array); fast for scalars."""
+    if isinstance(value, _SCALARS):
+        return np.full(shape, value, dtype=dtype)
+    a: NDArray[Any] = np.asarray(value, dtype=dtype)
+    if a.shape == shape:
+        return a
+    return np.broadcast_to(a, shape)
+
+
 def _as_rows(idx: ArrayLike, coefs: ArrayLike) -> tuple[IntArray, FloatArray]:
     """Normalize ``(idx, coefs)`` to 2-D arrays of equal shape ``(R, K)``."""
     i = np.asarray(idx, dtype=np.int64)
@@ -96,16 +109,14 @@ def _as_rows(idx: ArrayLike, coefs: ArrayLike) -> tuple[IntArray, FloatArray]:
         i = i[None, :]
     if i.ndim != 2:
         raise ValueError(f"idx must be 1-D or 2-D, got shape {i.shape}")
-    c = np.broadcast_to(np.asarray(coefs, dtype=np.float64), i.shape)
-    return i, c
+    return i, _fill(coefs, i.shape)
 
 
 def _vec(value: ArrayLike, n: int, what: str) -> FloatArray:
-    a = np.asarray(value, dtype=np.float64)
     try:
-        return np.broadcast_to(a, (n,)).astype(np.float64, copy=False)
+        return _fill(value, (n,))
     except ValueError as exc:
-        raise ValueError(f"{what}: cannot broadcast shape {a.shape} to ({n},)") from exc
+        raise ValueError(f"{what}: cannot broadcast shape {np.shape(value)} to ({n},)") from exc
 
 
 @dataclass
@@ -120,12 +131,12 @@ class Milp:
         -9.0
     """
 
-    _capacity: int = 256
+    _capacity: int = 1024
     _ncols: int = 0
-    _lb: FloatArray = field(default_factory=lambda: np.empty(256))
-    _ub: FloatArray = field(default_factory=lambda: np.empty(256))
-    _cost: FloatArray = field(default_factory=lambda: np.empty(256))
-    _integ: NDArray[np.int32] = field(default_factory=lambda: np.empty(256, dtype=np.int32))
+    _lb: FloatArray = field(default_factory=lambda: np.empty(1024))
+    _ub: FloatArray = field(default_factory=lambda: np.empty(1024))
+    _cost: FloatArray = field(default_factory=lambda: np.empty(1024))
+    _integ: NDArray[np.int32] = field(default_factory=lambda: np.empty(1024, dtype=np.int32))
     _nrows: int = 0
     _row_blocks: list[IntArray] = field(default_factory=list)
     _col_blocks: list[IntArray] = field(default_factory=list)
@@ -195,16 +206,13 @@ class Milp:
         self._grow(start + n)
         sl = slice(start, start + n)
         if binary:
-            lo = np.broadcast_to(np.asarray(lb, dtype=float), shp).ravel()
-            hi = np.broadcast_to(np.asarray(ub, dtype=float), shp).ravel()
-            self._lb[sl] = np.clip(lo, 0.0, 1.0)
-            self._ub[sl] = np.clip(hi, 0.0, 1.0)
-        else:
-            self._lb[sl] = np.broadcast_to(np.asarray(lb, dtype=float), shp).ravel()
-            self._ub[sl] = np.broadcast_to(np.asarray(ub, dtype=float), shp).ravel()
+            lb = min(max(lb, 0.0), 1.0) if isinstance(lb, _SCALARS) else np.clip(lb, 0.0, 1.0)
+            ub = min(max(ub, 0.0), 1.0) if isinstance(ub, _SCALARS) else np.clip(ub, 0.0, 1.0)
+        self._lb[sl] = _fill(lb, shp).ravel()
+        self._ub[sl] = _fill(ub, shp).ravel()
         if np.any(self._lb[sl] > self._ub[sl]):
             raise ValueError("add_vars: lb > ub")
-        self._cost[sl] = np.broadcast_to(np.asarray(cost, dtype=float), shp).ravel()
+        self._cost[sl] = _fill(cost, shp).ravel()
         self._integ[sl] = 1 if (binary or integer) else 0
         self._ncols = start + n
         idx = np.arange(start, start + n, dtype=np.int64).reshape(shp)
@@ -228,9 +236,9 @@ class Milp:
         """Overwrite bounds of existing columns (e.g. tightening before Big-M)."""
         i = np.asarray(idx, dtype=np.int64).ravel()
         if lb is not None:
-            self._lb[i] = np.broadcast_to(np.asarray(lb, dtype=float), np.shape(idx)).ravel()
+            self._lb[i] = _fill(lb, np.shape(idx)).ravel()
         if ub is not None:
-            self._ub[i] = np.broadcast_to(np.asarray(ub, dtype=float), np.shape(idx)).ravel()
+            self._ub[i] = _fill(ub, np.shape(idx)).ravel()
         if np.any(self._lb[i] > self._ub[i]):
             raise ValueError("set_bounds: lb > ub")
 
@@ -241,8 +249,10 @@ class Milp:
     def add_cost(self, idx: ArrayLike, coefs: ArrayLike, const: float = 0.0) -> None:
         """Add ``coefs . x[idx] + const`` to the objective (duplicates accumulate)."""
         i = np.asarray(idx, dtype=np.int64).ravel()
-        c = np.broadcast_to(np.asarray(coefs, dtype=float), np.shape(idx)).ravel()
-        np.add.at(self._cost, i, c)
+        c = _fill(coefs, np.shape(idx)).ravel()
+        if i.size:
+            n = self._ncols
+            self._cost[:n] += np.bincount(i, weights=c, minlength=n)[:n]
         self.offset += float(const)
 
     @property
@@ -315,13 +325,16 @@ class Milp:
             with a nonzero coefficient is unbounded.
         """
         i, c = _as_rows(idx, coefs)
-        lo = self._lb[i]
-        hi = self._ub[i]
         with np.errstate(invalid="ignore"):
-            pos = c > 0
-            neg = c < 0
-            mn = np.where(pos, c * lo, np.where(neg, c * hi, 0.0)).sum(axis=1)
-            mx = np.where(pos, c * hi, np.where(neg, c * lo, 0.0)).sum(axis=1)
+            p1 = c * self._lb[i]
+            p2 = c * self._ub[i]
+        # fmin/fmax skip the nan of 0 * inf (a zero coefficient on an unbounded column)
+        mn = np.fmin(p1, p2).sum(axis=1)
+        mx = np.fmax(p1, p2).sum(axis=1)
+        if np.isnan(mn).any() or np.isnan(mx).any():
+            zero = c == 0
+            mn = np.where(zero, 0.0, np.fmin(p1, p2)).sum(axis=1)
+            mx = np.where(zero, 0.0, np.fmax(p1, p2)).sum(axis=1)
         k = _vec(const, i.shape[0], "const")
         return mn + k, mx + k
 
@@ -354,7 +367,7 @@ class Milp:
         i, c = _as_rows(idx, coefs)
         r = i.shape[0]
         k = _vec(const, r, "const")
-        d = np.broadcast_to(np.asarray(delta, dtype=np.int64), (r,))
+        d = _fill(delta, (r,), np.int64)
         _, big = self._finite_bounds(i, c, k, "add_implication")
         need = big > 0
         if not np.any(need):
@@ -388,7 +401,7 @@ class Milp:
         i, c = _as_rows(idx, coefs)
         r = i.shape[0]
         k = _vec(const, r, "const")
-        d = np.broadcast_to(np.asarray(delta, dtype=np.int64), (r,))
+        d = _fill(delta, (r,), np.int64)
         m, _ = self._finite_bounds(i, c, k, "add_reverse_implication")
         need = m < eps
         if not np.any(need):
@@ -429,7 +442,7 @@ class Milp:
     def add_and(self, d1: ArrayLike, d2: ArrayLike) -> IntArray:
         """New binaries ``d3 = d1 * d2`` (2.17), vectorized; returns ``d3``."""
         a = np.atleast_1d(np.asarray(d1, dtype=np.int64))
-        b = np.broadcast_to(np.asarray(d2, dtype=np.int64), a.shape)
+        b = _fill(d2, a.shape, np.int64)
         d3 = self.add_vars(a.shape, binary=True)
         a1, b1, c1 = a.ravel(), b.ravel(), d3.ravel()
         n = a1.size
@@ -456,7 +469,7 @@ class Milp:
         i, c = _as_rows(idx, coefs)
         r = i.shape[0]
         k = _vec(const, r, "const")
-        d = np.broadcast_to(np.asarray(delta, dtype=np.int64), (r,))
+        d = _fill(delta, (r,), np.int64)
         m, big = self._finite_bounds(i, c, k, "add_product")
         z = self.add_vars(r, lb=np.minimum(0.0, m), ub=np.maximum(0.0, big))
         one = np.ones((r, 1))
@@ -504,7 +517,7 @@ class Milp:
         an auxiliary (``|x| = x`` there).
         """
         i = np.asarray(idx, dtype=np.int64).ravel()
-        w = np.broadcast_to(np.asarray(weight, dtype=float), np.shape(idx)).ravel()
+        w = _fill(weight, np.shape(idx)).ravel()
         lo, hi = self._lb[i], self._ub[i]
         nonneg = lo >= 0
         nonpos = hi <= 0

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from agents.control.distance import (
     add_distance,
+    add_point_distances,
     conservative_radius,
     directions,
     in_work_area,
@@ -120,3 +121,24 @@ def test_work_area_polygon() -> None:
     assert float(u @ (r.x[p[0]] - [2.0, 0.0])) == pytest.approx(10.0 / math.cos(math.pi / 8))
     assert in_work_area(r.x[p[0]], radius_m=10.0, n_d=8, center=(2.0, 0.0))
     assert not in_work_area([30.0, 0.0], radius_m=10.0, n_d=8)
+
+
+def test_point_distances_match_single_calls() -> None:
+    rng = np.random.default_rng(7)
+    m = Milp()
+    p = m.add_vars((3, 3), lb=-20.0, ub=20.0)
+    pts = rng.uniform(-10, 10, (4, 3))
+    d = add_point_distances(m, p, pts, n_d=8, cost=1.0)
+    assert d.shape == (4, 3)
+    assert m.num_rows == 4 * 3 * directions(3, 8).shape[0]
+    m2 = Milp()
+    p2 = m2.add_vars((3, 3), lb=-20.0, ub=20.0)
+    singles = np.stack([add_distance(m2, p2, c, n_d=8) for c in pts])
+    np.testing.assert_allclose(m.bounds(d)[0], m2.bounds(singles)[0])
+    np.testing.assert_allclose(m.bounds(d)[1], m2.bounds(singles)[1])
+    pv = rng.uniform(-15, 15, (3, 3))
+    m.set_bounds(p, lb=pv, ub=pv)
+    r = m.solve(time_limit_s=5.0)
+    assert r.x is not None
+    want = linear_distance(pv[None, :, :] - pts[:, None, :], n_d=8)
+    np.testing.assert_allclose(r.x[d], want, atol=1e-7)
