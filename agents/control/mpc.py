@@ -1,0 +1,868 @@
+"""Decentralized mixed-integer MPC controller, thesis sec. 2.4.3 and 4.5.
+
+One call of :meth:`MpcController.step` is one control cycle of one vehicle:
+
+1. **Local subsystem** (sec. 2.4.3): the own vehicle plus the teammates within
+   communication range, nearest first, at most ``max_subsystem`` vehicles in
+   all (:func:`select_subsystem`). Kinds may differ: every vehicle enters the
+   MILP through its :class:`~agents.control.dynamics.VehicleModel`.
+2. **Model**: dynamics of every vehicle, checkpoint patrol (4.2)-(4.8),
+   waypoint following (4.6), collision avoidance (hard 2.44-2.45 or soft
+   2.40-2.41), optional control effort and any extra terms (e.g. target
+   observation) passed as callables.
+3. **Primal heuristic** (:mod:`agents.control.heuristic`): every vehicle's next
+   checkpoint visit(s) chosen by evaluating J3 + J4 exactly, including the
+   previous step's plan shifted by one step as a candidate (warm start);
+   binaries fixed, the rest completed by one LP, and the result passed to
+   HiGHS as a full MIP start. HiGHS improves it in the rest of the budget.
+4. **Command**: only the own first move is returned, as the velocity state
+   after the first step (sec. 4.4.1) and the first control input, with the
+   predicted plan of every subsystem vehicle.
+
+Failures never raise into the loop: an infeasible model, a timeout without an
+incumbent or any error gives a safe command -- brake towards hover for a
+double integrator, stop climbing and turning ("hold heading") for a fixed-wing
+-- with ``status == "fallback"`` and ``reason`` saying why; warnings are
+rate-limited.
+
+The controller is pure numerics: no I/O; the only clock is the injected
+``clock`` that measures compute time to share the time budget between
+model building, heuristic and HiGHS.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import highspy
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from agents.control.distance import directions, lower_factor
+from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
+from agents.control.heuristic import (
+    VisitPlan,
+    brake_path,
+    earliest_arrivals,
+    guess_path,
+    penalty_rollout,
+    plan_visits,
+    visit_options,
+)
+from agents.control.milp import Milp, MilpResult
+from agents.control.problem import SubsystemProblem
+from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
+from agents.control.terms.collision import PairSeparation, add_collision_avoidance
+from agents.control.terms.effort import add_effort
+from agents.control.terms.waypoints import add_waypoints
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+MpcStatus = Literal["optimal", "feasible", "fallback"]
+ExtraTerm = Callable[[SubsystemProblem], Any]
+
+
+# ---------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class MpcSettings:
+    """Options of the decentralized MPC (mirrors the scenario's ``mpc`` block, DESIGN 2.2).
+
+    Attributes:
+        dt_s: control interval Delta t [s].
+        horizon: prediction horizon N [steps].
+        n_d: hyperplanes per coordinate plane of the distance linearization.
+        d_check_m: measurement range d_check [m]: a visit is within it.
+        d_col_m: minimum separation d_col [m].
+        q1, q2, q3, q4: weights of J1 (waypoints), J2 (checkpoint distances),
+            J3 (unvisited penalties), J4 (maximum penalty), eq. (4.8).
+        max_subsystem: most vehicles in one local subsystem, own included.
+        time_limit_s: compute budget per control step [s] (model building,
+            heuristic and HiGHS together).
+        collision: ``"hard"`` (2.44-2.45), ``"soft"`` (2.40-2.41) or ``"off"``.
+        collision_weight: q_delta of a soft collision violation (per pair-step).
+        comm_range_m: communication range d_com [m] for the subsystem.
+        delta_p: penalty increase per step Delta p (scaled by priority, 4.2).
+        effort_weight: q_u of the L1 control effort (0: no term).
+        visit_margin_m: Euclidean safety margin [m] inside d_check for planned
+            visits (absorbs plant noise).
+        conservative_visits: scale the visit radius by the linearization's
+            worst-case factor so planned visits are Euclidean visits.
+        heuristic: build the primal heuristic's MIP start.
+        second_visits: let the heuristic plan two visits per vehicle.
+        mip_rel_gap: relative gap at which HiGHS stops.
+        min_solve_s: HiGHS gets at least this long even if building was slow [s].
+        reserve_s: part of the budget kept back for handing the model to HiGHS,
+            its overshoot of the time limit and reading the solution [s].
+        threads: HiGHS threads.
+        domain_lb_m, domain_ub_m: optional domain box [m] for predicted positions.
+    """
+
+    dt_s: float = 1.0
+    horizon: int = 10
+    n_d: int = 8
+    d_check_m: float = 5.0
+    d_col_m: float = 2.0
+    q1: float = 2.0
+    q2: float = 1.0
+    q3: float = 2000.0
+    q4: float = 2000.0
+    max_subsystem: int = 3
+    time_limit_s: float = 0.5
+    collision: Literal["hard", "soft", "off"] = "hard"
+    collision_weight: float = 1.0e4
+    comm_range_m: float = 1000.0
+    delta_p: float = 1.0
+    effort_weight: float = 0.0
+    visit_margin_m: float = 0.5
+    conservative_visits: bool = True
+    heuristic: bool = True
+    second_visits: bool = True
+    mip_rel_gap: float = 1e-3
+    min_solve_s: float = 0.005
+    reserve_s: float = 0.012
+    threads: int = 1
+    domain_lb_m: tuple[float, float, float] | None = None
+    domain_ub_m: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
+            raise ValueError(f"dt_s must be > 0, got {self.dt_s}")
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+        if self.max_subsystem < 1:
+            raise ValueError(f"max_subsystem must be >= 1, got {self.max_subsystem}")
+        if not self.time_limit_s >= 0:
+            raise ValueError(f"time_limit_s must be >= 0, got {self.time_limit_s}")
+        if self.collision not in ("hard", "soft", "off"):
+            raise ValueError(f"collision must be hard/soft/off, got {self.collision!r}")
+        if not self.d_check_m > self.visit_margin_m >= 0:
+            raise ValueError("need d_check_m > visit_margin_m >= 0")
+        for name in ("q1", "q2", "q3", "q4", "effort_weight", "collision_weight", "delta_p"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
+
+    @classmethod
+    def from_scenario(cls, mpc: dict[str, Any], *, comm_range_m: float | None = None,
+                      **overrides: Any) -> MpcSettings:
+        """From the scenario document's ``mpc`` block (DESIGN 2.2 names).
+
+        Args:
+            mpc: ``{"dt", "horizon", "n_d", "d_check", "d_col", "weights":
+                {"q1".."q4"}, "max_subsystem", "time_limit"}`` (all optional).
+            comm_range_m: the scenario's ``comm.range``.
+            overrides: further fields of this class.
+        """
+        w = mpc.get("weights", {}) or {}
+        kw: dict[str, Any] = {}
+        for src, dst in (("dt", "dt_s"), ("horizon", "horizon"), ("n_d", "n_d"),
+                         ("d_check", "d_check_m"), ("d_col", "d_col_m"),
+                         ("max_subsystem", "max_subsystem"), ("time_limit", "time_limit_s")):
+            if src in mpc and mpc[src] is not None:
+                kw[dst] = mpc[src]
+        for q in ("q1", "q2", "q3", "q4"):
+            if q in w and w[q] is not None:
+                kw[q] = float(w[q])
+        if comm_range_m is not None:
+            kw["comm_range_m"] = float(comm_range_m)
+        kw.update(overrides)
+        return cls(**kw)
+
+
+# ------------------------------------------------------------------- views
+@dataclass(frozen=True)
+class VehicleView:
+    """What one vehicle knows about one vehicle of the team (itself included).
+
+    Attributes:
+        vehicle_id: identifier.
+        model: its MILP model (double integrator, fixed-wing, ...).
+        state: its last known state in the model's layout (e.g. ``(p, v)``
+            [m, m/s] for a double integrator; ``(x, y, z, phi, vz, omega)`` for a
+            fixed-wing).
+        waypoint_m: its current designed waypoint [m], or ``None``.
+    """
+
+    vehicle_id: str
+    model: VehicleModel
+    state: FloatArray
+    waypoint_m: FloatArray | None = None
+
+    @property
+    def position_m(self) -> FloatArray:
+        """Position [m], the first ``dim`` state entries."""
+        return np.asarray(self.state, dtype=float)[: self.model.dim]
+
+
+def quadrotor(vehicle_id: str, position_m: ArrayLike, velocity_m_s: ArrayLike = (0, 0, 0), *,
+              v_max_m_s: float = 8.0, u_max_m_s2: float = 3.0,
+              discretization: Literal["exact", "euler"] = "exact",
+              waypoint_m: ArrayLike | None = None) -> VehicleView:
+    """Convenience :class:`VehicleView` of a 3-D double-integrator quadrotor."""
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=v_max_m_s, u_max_m_s2=u_max_m_s2,
+                                                  dim=3), discretization=discretization)
+    state = np.concatenate([np.asarray(position_m, float), np.asarray(velocity_m_s, float)])
+    wp = None if waypoint_m is None else np.asarray(waypoint_m, dtype=float)
+    return VehicleView(vehicle_id, model, state, wp)
+
+
+def select_subsystem(own: VehicleView, teammates: Sequence[VehicleView], *,
+                     comm_range_m: float, max_subsystem: int) -> list[VehicleView]:
+    """The local subsystem of sec. 2.4.3: own vehicle first, then the teammates
+    within ``comm_range_m`` (Euclidean), nearest first, at most ``max_subsystem``
+    vehicles in all. Ties keep the input order."""
+    p0 = own.position_m
+    cand = []
+    for n, tm in enumerate(teammates):
+        if tm.vehicle_id == own.vehicle_id or tm.model.dim != own.model.dim:
+            continue
+        d = float(np.linalg.norm(tm.position_m - p0))
+        if d <= comm_range_m:
+            cand.append((d, n, tm))
+    cand.sort(key=lambda t: (t[0], t[1]))
+    return [own] + [tm for _, _, tm in cand[: max(max_subsystem - 1, 0)]]
+
+
+# ----------------------------------------------------------------- command
+@dataclass(frozen=True)
+class MpcCommand:
+    """Output of one control step for the own vehicle.
+
+    Attributes:
+        vehicle_id: the controlled vehicle.
+        status: ``optimal`` (proved within the gap), ``feasible`` (best plan
+            found within the budget) or ``fallback`` (safe command).
+        reason: why a fallback or a non-optimal plan (empty when optimal).
+        source: where the applied plan came from: ``mip`` (HiGHS improved or
+            proved it), ``heuristic`` (the MIP start, unimproved) or ``safe``.
+        velocity: the velocity state after the first step (sec. 4.4.1): ``v^1``
+            [m/s] for a double integrator, ``(vz, omega)`` [m/s, rad/s] for a
+            fixed-wing.
+        control: the first input ``u^0`` (accelerations).
+        plan_m: own predicted positions [m], shape ``(N + 1, dim)``.
+        team_plans_m: predicted positions of every subsystem vehicle, by id.
+        subsystem: ids of the subsystem's vehicles, own first.
+        visits: planned checkpoint visits of the own vehicle, ``(index, step)``
+            with indices into the input checkpoints.
+        build_time_s, solve_time_s, total_time_s: compute times [s].
+        mip_gap: relative MIP gap at return (``inf`` if unknown).
+        objective: objective of the applied plan (``nan`` for a fallback).
+        rows, cols, binaries: MILP size.
+    """
+
+    vehicle_id: str
+    status: MpcStatus
+    reason: str
+    source: Literal["mip", "heuristic", "safe"]
+    velocity: FloatArray
+    control: FloatArray
+    plan_m: FloatArray
+    team_plans_m: dict[str, FloatArray] = field(default_factory=dict)
+    subsystem: tuple[str, ...] = ()
+    visits: tuple[tuple[int, int], ...] = ()
+    build_time_s: float = 0.0
+    solve_time_s: float = 0.0
+    total_time_s: float = 0.0
+    mip_gap: float = math.inf
+    objective: float = math.nan
+    rows: int = 0
+    cols: int = 0
+    binaries: int = 0
+
+
+def safe_command(model: VehicleModel, state: ArrayLike, *, dt_s: float,
+                 horizon: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A command that needs no optimization.
+
+    Double integrator: brake towards hover (``u = clip(-v / dt, +-u_max)``);
+    fixed-wing: stop climbing and turning (hold heading, constant speed);
+    anything else: zero input.
+
+    Returns:
+        ``(velocity after one step, first control, predicted positions (N+1, dim))``.
+    """
+    x = np.asarray(state, dtype=float).ravel()
+    dim = model.dim
+    if isinstance(model, DoubleIntegrator):
+        um = model.spec.u_max
+        p, v = x[:dim].copy(), x[dim:2 * dim].copy()
+        plan = np.empty((horizon + 1, dim))
+        plan[0] = p
+        first_v, first_u = None, None
+        for k in range(horizon):
+            u = np.clip(-v / dt_s, -um, um)
+            p = p + dt_s * v + (0.5 * dt_s * dt_s * u if model.discretization == "exact" else 0.0)
+            v = v + dt_s * u
+            if first_u is None:
+                first_u, first_v = u.copy(), v.copy()
+            plan[k + 1] = p
+        assert first_u is not None and first_v is not None  # horizon >= 1
+        return first_v, first_u, plan
+    spec = getattr(model, "spec", None)
+    if getattr(model, "kind", "") == "fixed_wing" and spec is not None and x.size == 6:
+        uz_max = float(getattr(spec, "uz_max_m_s2", 0.0))
+        uw_max = float(getattr(spec, "uomega_max_rad_s2", 0.0))
+        speed = float(getattr(spec, "speed_m_s", 0.0))
+        px, py, pz, phi, vz, om = x
+        plan = np.empty((horizon + 1, 3))
+        plan[0] = (px, py, pz)
+        first: tuple[FloatArray, FloatArray] | None = None
+        for k in range(horizon):
+            u = np.array([np.clip(-vz / dt_s, -uz_max, uz_max),
+                          np.clip(-om / dt_s, -uw_max, uw_max)])
+            px += dt_s * speed * math.cos(phi)
+            py += dt_s * speed * math.sin(phi)
+            pz += dt_s * vz
+            phi += dt_s * om
+            vz += dt_s * u[0]
+            om += dt_s * u[1]
+            if first is None:
+                first = (np.array([vz, om]), u)
+            plan[k + 1] = (px, py, pz)
+        assert first is not None
+        return first[0], first[1], plan
+    n_u = 3
+    return np.zeros(dim), np.zeros(n_u), np.repeat(x[None, :dim], horizon + 1, axis=0)
+
+
+def solve_fixed_lp(milp: Milp, cols: IntArray, vals: FloatArray, *, integer_cols: IntArray,
+                   time_limit_s: float, threads: int = 1) -> FloatArray | None:
+    """Solve the LP left when the integer columns ``cols`` are fixed to ``vals``.
+
+    The model is handed to HiGHS with those columns fixed and *continuous*, so
+    HiGHS runs its LP solver (dual simplex, ~5 ms here) instead of the MIP
+    machinery (presolve, probing, ~50-90 ms for the same problem). The
+    :class:`Milp` itself is left unchanged.
+
+    Returns:
+        The full column vector (integers rounded) or ``None`` if the LP is not
+        solved to optimality.
+    """
+    try:
+        h = milp.to_highs()
+        nc = milp.num_cols
+        h.changeColsBounds(int(cols.size), cols.astype(np.int32), vals, vals)
+        if integer_cols.size:
+            h.changeColsIntegrality(int(integer_cols.size), integer_cols.astype(np.int32),
+                                    np.zeros(integer_cols.size, dtype=np.uint8))
+        h.setOptionValue("time_limit", float(max(time_limit_s, 0.0)))
+        h.setOptionValue("threads", int(threads))
+        h.setOptionValue("solver", "simplex")
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None
+        x = np.asarray(h.getSolution().col_value, dtype=float)[:nc]
+    except Exception as exc:  # noqa: BLE001 - the heuristic is optional
+        logger.debug("fixed-binary LP failed: %s", exc)
+        return None
+    if integer_cols.size:
+        x[integer_cols] = np.round(x[integer_cols])
+    return x
+
+
+class _RateLimitedLog:
+    """Log the first occurrence of each kind of failure, then every ``every``-th."""
+
+    def __init__(self, every: int = 50) -> None:
+        self.every = every
+        self.counts: dict[str, int] = {}
+
+    def warn(self, key: str, msg: str, *args: object) -> None:
+        n = self.counts.get(key, 0) + 1
+        self.counts[key] = n
+        if n == 1 or n % self.every == 0:
+            logger.warning(msg + " (occurrence %d)", *args, n)
+
+
+# --------------------------------------------------------------- controller
+@dataclass
+class _Previous:
+    """The last applied plan, for the shifted warm start."""
+
+    ids: tuple[str, ...]
+    cp_active: IntArray
+    visits: dict[str, list[tuple[int, int]]]  # vehicle id -> [(input cp index, step)]
+
+
+class MpcController:
+    """The decentralized MPC of one vehicle (keeps the previous plan for warm starts).
+
+    Args:
+        settings: the options.
+        clock: monotonic clock [s] for the compute budget (injected for tests).
+    """
+
+    def __init__(self, settings: MpcSettings, *,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.settings = settings
+        self._clock = clock
+        # warm the caches of the geometry (scipy half-space intersection) now,
+        # not inside the first control step's time budget
+        lower_factor(3, settings.n_d)
+        lower_factor(2, settings.n_d)
+        self._prev: _Previous | None = None
+        self._log = _RateLimitedLog()
+
+    def reset(self) -> None:
+        """Forget the previous plan."""
+        self._prev = None
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self,
+        own: VehicleView,
+        teammates: Sequence[VehicleView] = (),
+        checkpoints: Checkpoints | None = None,
+        *,
+        extra_terms: Sequence[ExtraTerm] = (),
+    ) -> MpcCommand:
+        """One control step; never raises for solver or model failures.
+
+        Args:
+            own: the controlled vehicle.
+            teammates: last known states (and waypoints) of the other vehicles.
+            checkpoints: checkpoints and penalties as this vehicle knows them.
+            extra_terms: callables ``f(problem)`` adding further terms (e.g.
+                target observation) after the built-in ones.
+
+        Returns:
+            The :class:`MpcCommand`.
+        """
+        st = self.settings
+        t0 = self._clock()
+        team = select_subsystem(own, teammates, comm_range_m=st.comm_range_m,
+                                max_subsystem=st.max_subsystem)
+        ids = tuple(v.vehicle_id for v in team)
+        try:
+            prob, cpv, sep = self._build(team, checkpoints, extra_terms)
+        except Exception as exc:  # noqa: BLE001 - nothing may raise into the loop
+            self._log.warn("build", "MPC model build failed for %s: %s", own.vehicle_id, exc)
+            return self._fallback(own, ids, f"build error: {exc}", t0, t0)
+        t_build = self._clock()
+        start: FloatArray | None = None
+        start_visits: dict[str, list[tuple[int, int]]] = {}
+        try:
+            if st.heuristic and cpv is not None:
+                start, start_visits = self._heuristic_start(prob, team, checkpoints, cpv, sep,
+                                                            t0)
+        except Exception as exc:  # noqa: BLE001
+            self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
+            start = None
+        remaining = st.time_limit_s - st.reserve_s - (self._clock() - t0)
+        res = prob.solve(time_limit_s=max(remaining, st.min_solve_s), mip_rel_gap=st.mip_rel_gap,
+                         mip_start=start, threads=st.threads)
+        t_end = self._clock()
+        x: FloatArray | None = res.x if res.ok else None
+        source: Literal["mip", "heuristic", "safe"] = "mip"
+        reason = "" if res.status == "optimal" else res.status
+        if x is None and start is not None:
+            # HiGHS ended without an incumbent (e.g. rejected the start): the
+            # LP-completed heuristic plan is itself feasible, use it.
+            x, source, reason = start, "heuristic", f"solver {res.status}; heuristic plan"
+        elif (x is not None and start is not None and res.status != "optimal"
+              and abs(res.objective - prob.milp.objective_value(start))
+              <= 1e-7 * max(1.0, abs(res.objective))):
+            source = "heuristic"
+        if x is None:
+            self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
+                           res.status, res.message)
+            return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
+                                  res=res, prob=prob)
+        return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
+                             start_visits if source == "heuristic" else None)
+
+    # ----------------------------------------------------------------- build
+    def _build(self, team: Sequence[VehicleView], checkpoints: Checkpoints | None,
+               extra_terms: Sequence[ExtraTerm]
+               ) -> tuple[SubsystemProblem, CheckpointVars | None, PairSeparation | None]:
+        st = self.settings
+        prob = SubsystemProblem.build(
+            [v.model for v in team], [np.asarray(v.state, float) for v in team],
+            horizon=st.horizon, dt_s=st.dt_s, n_d=st.n_d,
+            pos_lb=None if st.domain_lb_m is None else np.asarray(st.domain_lb_m),
+            pos_ub=None if st.domain_ub_m is None else np.asarray(st.domain_ub_m))
+        cpv = None
+        if checkpoints is not None and checkpoints.count:
+            cpv = add_checkpoints(prob, checkpoints, d_check_m=st.d_check_m, delta_p=st.delta_p,
+                                  q2=st.q2, q3=st.q3, q4=st.q4, margin_m=st.visit_margin_m,
+                                  conservative=st.conservative_visits)
+        wps = [v.waypoint_m for v in team]
+        if st.q1 > 0 and any(w is not None for w in wps):
+            add_waypoints(prob, wps, weight=st.q1)
+        sep = None
+        if st.collision != "off" and len(team) > 1:
+            sep = add_collision_avoidance(prob, d_col_m=st.d_col_m, mode=st.collision,
+                                          weight=st.collision_weight)
+        if st.effort_weight > 0:
+            add_effort(prob, weight=st.effort_weight)
+        for term in extra_terms:
+            term(prob)
+        return prob, cpv, sep
+
+    # ------------------------------------------------------------- heuristic
+    def _heuristic_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
+                         checkpoints: Checkpoints | None, cpv: CheckpointVars,
+                         sep: PairSeparation | None, t0: float
+                         ) -> tuple[FloatArray | None, dict[str, list[tuple[int, int]]]]:
+        """Visit schedule -> fixed binaries -> LP -> full MIP start (or ``None``)."""
+        assert checkpoints is not None
+        st = self.settings
+        milp = prob.milp
+        n = prob.horizon
+        cp_pos = checkpoints.positions_m[cpv.active]
+        p0 = checkpoints.penalties[cpv.active]
+        n_v, n_c = len(team), cp_pos.shape[0]
+        # reachable boxes are the position bounds of double integrators; other
+        # kinds get no heuristic visit (their binaries stay 0)
+        lo, hi = milp.bounds(np.stack([v.pos for v in prob.vehicles]))
+        is_di = np.array([isinstance(m, DoubleIntegrator) for m in prob.models])
+        arrival = earliest_arrivals(lo, hi, cp_pos, cpv.radius_m)
+        arrival[~is_di] = np.iinfo(np.int64).max // 4
+        # a visit at step k needs b[v, c, k] to be allowed by the model's bounds
+        speed = np.array([float(np.min(m.spec.v_max)) if isinstance(m, DoubleIntegrator)
+                          else 1.0 for m in prob.models]) * 0.8
+        options = visit_options(arrival, cp_pos, horizon=n, second=st.second_visits,
+                                speed_m_s=speed, dt_s=st.dt_s)
+        warm = self._shifted_visits(team, cpv)
+        for v, seq in enumerate(warm):
+            if seq and is_di[v] and seq not in options[v]:
+                options[v].append(seq)
+        # separable estimate of J2 along a guessed path
+        sep_cost: list[dict[tuple[tuple[int, int], ...], float]] = []
+        paths: list[dict[tuple[tuple[int, int], ...], FloatArray]] = []
+        for v, veh in enumerate(team):
+            costs: dict[tuple[tuple[int, int], ...], float] = {}
+            pth: dict[tuple[tuple[int, int], ...], FloatArray] = {}
+            x0 = np.asarray(veh.state, float)
+            dim = prob.dim
+            if is_di[v]:
+                brake = brake_path(x0[:dim], x0[dim:2 * dim], horizon=n, dt_s=st.dt_s,
+                                   u_max_m_s2=float(np.min(prob.models[v].spec.u_max)))
+            else:
+                brake = np.repeat(x0[None, :dim], n + 1, axis=0)
+            for seq in options[v]:
+                path = guess_path(brake, seq, cp_pos)
+                pth[seq] = path
+                dsum = np.linalg.norm(path[:, None, :] - cp_pos[None], axis=-1).sum()
+                costs[seq] = st.q2 / n_c * float(dsum)
+            sep_cost.append(costs)
+            paths.append(pth)
+        # enumerate in a canonical vehicle order (by id) so that every vehicle of
+        # the team, solving the same subsystem with itself first, breaks ties
+        # the same way and their plans agree
+        perm = sorted(range(n_v), key=lambda v: team[v].vehicle_id)
+        plan_p = plan_visits(arrival[perm], p0, cpv.growth, horizon=n, q3=st.q3, q4=st.q4,
+                             separable_cost=[sep_cost[v] for v in perm],
+                             options=[options[v] for v in perm])
+        inv = np.argsort(perm)
+        plan = VisitPlan(tuple(plan_p.visits[int(inv[v])] for v in range(n_v)),
+                         plan_p.visited, plan_p.cost)
+        p_end = penalty_rollout(p0, cpv.growth, plan.visited)[:, -1]
+        attempts = [plan.visits]
+        if any(len(s) > 1 for s in plan.visits):
+            # a second visit the LPs cannot confirm: retry with first visits only
+            attempts.append(tuple(s[:1] for s in plan.visits))
+        x: FloatArray | None = None
+        used = plan.visits
+        for visits in attempts:
+            x, guess = self._separate_start(prob, team, cpv, sep, visits, p_end, cp_pos, is_di)
+            if x is None and self._clock() - t0 < 0.5 * st.time_limit_s:
+                g_paths = guess if guess is not None else [
+                    paths[v][visits[v]] if visits[v] in paths[v] else paths[v][()]
+                    for v in range(n_v)]
+                fixed = self._fix_binaries(prob, cpv, sep, visits, g_paths)
+                x = self._complete_lp(prob, fixed, t0)
+            if x is not None:
+                used = visits
+                break
+        vis = {team[v].vehicle_id: [(int(cpv.active[c]), k) for c, k in used[v]]
+               for v in range(n_v)}
+        return x, vis
+
+    def _separate_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
+                        cpv: CheckpointVars, sep: PairSeparation | None,
+                        visits: Sequence[tuple[tuple[int, int], ...]], p_end: FloatArray,
+                        cp_pos: FloatArray, is_di: NDArray[np.bool_]
+                        ) -> tuple[FloatArray | None, list[FloatArray] | None]:
+        """Per-vehicle trajectory LPs, then one LP with all trajectories fixed.
+
+        Each vehicle's trajectory is planned alone (its dynamics, the planned
+        visits as hard rows, L1 tracking of the current leg's checkpoint, then
+        of a follow-up checkpoint), which is a ~100-column LP instead of the
+        whole subsystem LP. Collision directions are read off the
+        trajectories; the final LP only fills the auxiliary columns.
+
+        Returns:
+            ``(x, positions)``: the full start (or ``None``) and the per-vehicle
+            trajectories (or ``None`` if one of them failed).
+        """
+        st = self.settings
+        if not np.all(is_di):
+            return None, None
+        follow = _follow_ups(visits, p_end, cp_pos,
+                             [np.asarray(v.state, float)[:prob.dim] for v in team])
+        fixed: dict[int, float] = {}
+        positions: list[FloatArray] = []
+        trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
+                                 visits, follow, cp_pos, radius_m=cpv.radius_m,
+                                 horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
+                                 domain=(st.domain_lb_m, st.domain_ub_m), threads=st.threads)
+        if trajs is None:
+            return None, None
+        for vv, traj in zip(prob.vehicles, trajs):
+            for cols, key in ((vv.pos, "pos"), (vv.vel, "vel"), (vv.ctrl, "ctrl")):
+                assert cols is not None
+                fixed.update(zip(cols.ravel().tolist(), traj[key].ravel().tolist()))
+            positions.append(traj["pos"])
+        vis_ub = prob.milp.bounds(cpv.visit)[1]
+        vals = np.zeros(cpv.visit.shape)
+        for v, seq in enumerate(visits):
+            for c, k in seq:
+                if vis_ub[v, c, k] > 0.5:
+                    vals[v, c, k] = 1.0
+        fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
+        if sep is not None and sep.b_dir.size:
+            dirs = _collision_choice(prob, sep, np.stack(positions), d_col_m=st.d_col_m,
+                                     strict=True)
+            if dirs is None:
+                return None, positions
+            fixed.update(dirs)
+        cols = np.fromiter(fixed.keys(), dtype=np.int64, count=len(fixed))
+        vals_f = np.fromiter(fixed.values(), dtype=float, count=len(fixed))
+        lb, ub = prob.milp.bounds(cols)
+        integ = np.flatnonzero(prob.milp.is_integer(np.arange(prob.milp.num_cols)))
+        if np.setdiff1d(integ, cols).size:
+            return None, positions
+        # trajectories come from LPs with the same bounds; clip round-off only
+        vals_f = np.clip(vals_f, lb, ub)
+        x = solve_fixed_lp(prob.milp, cols, vals_f, integer_cols=integ,
+                           time_limit_s=max(st.time_limit_s, st.min_solve_s),
+                           threads=st.threads)
+        return x, positions
+
+    def _shifted_visits(self, team: Sequence[VehicleView], cpv: CheckpointVars
+                        ) -> list[tuple[tuple[int, int], ...]]:
+        """The previous plan's visits, one step later, in this model's indices."""
+        out: list[tuple[tuple[int, int], ...]] = [() for _ in team]
+        prev = self._prev
+        if prev is None:
+            return out
+        where = {int(c): j for j, c in enumerate(cpv.active)}
+        for v, veh in enumerate(team):
+            seq = []
+            for c, k in prev.visits.get(veh.vehicle_id, []):
+                if k - 1 >= 1 and c in where:
+                    seq.append((where[c], k - 1))
+            out[v] = tuple(seq)
+        return out
+
+    def _fix_binaries(self, prob: SubsystemProblem, cpv: CheckpointVars,
+                      sep: PairSeparation | None,
+                      visits: Sequence[tuple[tuple[int, int], ...]],
+                      paths: Sequence[FloatArray]) -> dict[int, float]:
+        """Values for every integer column: planned visits 1, other visits 0,
+        collision directions from the guessed paths."""
+        milp = prob.milp
+        fixed: dict[int, float] = {}
+        vis_ub = milp.bounds(cpv.visit)[1]
+        vals = np.zeros(cpv.visit.shape)
+        for v, seq in enumerate(visits):
+            for c, k in seq:
+                if vis_ub[v, c, k] > 0.5:
+                    vals[v, c, k] = 1.0
+        fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
+        if sep is not None and sep.b_dir.size:
+            dirs = _collision_choice(prob, sep, np.stack(list(paths)),
+                                     d_col_m=self.settings.d_col_m, strict=False)
+            assert dirs is not None
+            fixed.update(dirs)
+        # any other integer column (extra terms, fixed-wing partitions): not fixed
+        return fixed
+
+    def _complete_lp(self, prob: SubsystemProblem, fixed: dict[int, float],
+                     t0: float) -> FloatArray | None:
+        """Solve the LP with the integer columns in ``fixed`` fixed; ``None`` if it fails."""
+        st = self.settings
+        milp = prob.milp
+        cols = np.fromiter(fixed.keys(), dtype=np.int64, count=len(fixed))
+        vals = np.fromiter(fixed.values(), dtype=float, count=len(fixed))
+        integ = np.flatnonzero(milp.is_integer(np.arange(milp.num_cols)))
+        if np.setdiff1d(integ, cols).size:
+            return None  # integer columns the heuristic cannot set (other kinds)
+        lb, ub = milp.bounds(cols)
+        vals = np.clip(vals, lb, ub)
+        return solve_fixed_lp(milp, cols, vals, integer_cols=integ,
+                              time_limit_s=max(st.time_limit_s - (self._clock() - t0),
+                                               st.min_solve_s),
+                              threads=st.threads)
+
+    # --------------------------------------------------------------- results
+    def _command(self, own: VehicleView, team: Sequence[VehicleView], prob: SubsystemProblem,
+                 cpv: CheckpointVars | None, x: FloatArray, res: MilpResult,
+                 source: Literal["mip", "heuristic", "safe"], reason: str, t0: float,
+                 t_build: float, t_end: float,
+                 start_visits: dict[str, list[tuple[int, int]]] | None) -> MpcCommand:
+        ownv = prob.vehicles[0]
+        plans = prob.positions(x)
+        if ownv.vel is not None:
+            vel = x[ownv.vel[1]]
+        elif "rates" in ownv.extra:
+            vel = x[ownv.extra["rates"][1]]
+        else:
+            vel = np.full(prob.dim, np.nan)
+        ctrl = x[ownv.ctrl[0]]
+        visits: dict[str, list[tuple[int, int]]] = {v.vehicle_id: [] for v in team}
+        if cpv is not None:
+            b = np.round(x[cpv.visit]) > 0.5  # (V, Ca, K)
+            for v, veh in enumerate(team):
+                cs, ks = np.nonzero(b[v])
+                order = np.argsort(ks, kind="stable")
+                visits[veh.vehicle_id] = [(int(cpv.active[cs[o]]), int(ks[o])) for o in order]
+            self._prev = _Previous(tuple(v.vehicle_id for v in team), cpv.active.copy(), visits)
+        else:
+            self._prev = None
+        status: MpcStatus = "optimal" if res.status == "optimal" and source == "mip" else "feasible"
+        if status == "feasible" and not reason:
+            reason = res.status
+        n_bin = prob.milp.num_integer
+        return MpcCommand(
+            vehicle_id=own.vehicle_id, status=status, reason=reason, source=source,
+            velocity=np.asarray(vel, float), control=np.asarray(ctrl, float),
+            plan_m=plans[0],
+            team_plans_m={v.vehicle_id: plans[n] for n, v in enumerate(team)},
+            subsystem=tuple(v.vehicle_id for v in team),
+            visits=tuple(visits[own.vehicle_id]),
+            build_time_s=t_build - t0, solve_time_s=t_end - t_build, total_time_s=t_end - t0,
+            mip_gap=float(res.mip_gap) if res.ok else math.inf,
+            objective=float(prob.milp.objective_value(x)),
+            rows=prob.milp.num_rows, cols=prob.milp.num_cols, binaries=n_bin)
+
+    def _fallback(self, own: VehicleView, ids: tuple[str, ...], reason: str, t0: float,
+                  t_build: float, *, res: MilpResult | None = None,
+                  prob: SubsystemProblem | None = None) -> MpcCommand:
+        st = self.settings
+        self._prev = None
+        vel, ctrl, plan = safe_command(own.model, own.state, dt_s=st.dt_s, horizon=st.horizon)
+        t_end = self._clock()
+        return MpcCommand(
+            vehicle_id=own.vehicle_id, status="fallback", reason=reason, source="safe",
+            velocity=vel, control=ctrl, plan_m=plan, team_plans_m={own.vehicle_id: plan},
+            subsystem=ids, build_time_s=t_build - t0, solve_time_s=t_end - t_build,
+            total_time_s=t_end - t0,
+            rows=prob.milp.num_rows if prob else 0, cols=prob.milp.num_cols if prob else 0,
+            binaries=prob.milp.num_integer if prob else 0)
+
+
+def _follow_ups(visits: Sequence[tuple[tuple[int, int], ...]], p_end: FloatArray,
+                cp_pos: FloatArray, pos0: Sequence[FloatArray]) -> list[int]:
+    """Per vehicle the checkpoint to head for after its last planned visit.
+
+    Greedy, vehicles that are free earliest first: the highest predicted
+    penalty at the horizon's end among checkpoints nobody else heads for and
+    not the one just visited; ties go to the nearest.
+    """
+    n_v, n_c = len(visits), cp_pos.shape[0]
+    order = sorted(range(n_v), key=lambda v: visits[v][-1][1] if visits[v] else -1)
+    taken: set[int] = set()
+    out = [-1] * n_v
+    for v in order:
+        here = cp_pos[visits[v][-1][0]] if visits[v] else pos0[v]
+        last = visits[v][-1][0] if visits[v] else -1
+        best, key = -1, (-np.inf, 0.0)
+        for c in range(n_c):
+            if c == last or c in taken:
+                continue
+            cand = (float(p_end[c]), -float(np.linalg.norm(cp_pos[c] - here)))
+            if cand > key:
+                best, key = c, cand
+        if best < 0:
+            best = last
+        out[v] = best
+        if best >= 0:
+            taken.add(best)
+    return out
+
+
+def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray],
+                     visits: Sequence[tuple[tuple[int, int], ...]], follow: Sequence[int],
+                     cp_pos: FloatArray, *, radius_m: float, horizon: int, dt_s: float,
+                     n_d: int,
+                     domain: tuple[tuple[float, float, float] | None,
+                                   tuple[float, float, float] | None],
+                     threads: int) -> list[dict[str, FloatArray]] | None:
+    """Every vehicle's trajectory through its planned visits, each on its own
+    (one block-diagonal LP of ~100 columns per vehicle, no coupling rows).
+
+    Rows: the vehicles' dynamics and, per planned visit ``(c, k)``, the
+    linearized distance rows ``g . (p^k - c) <= r`` (the same test the full
+    model uses). Objective: L1 distance of every step to the checkpoint of the
+    current leg, after the last visit to the follow-up checkpoint.
+    """
+    m = Milp()
+    dlb, dub = domain
+    g = None
+    out_vars = []
+    for model, state, seq, fol in zip(models, states, visits, follow):
+        vv = model.add_to(m, horizon=horizon, dt_s=dt_s, x0=state,
+                          pos_lb=None if dlb is None else np.asarray(dlb),
+                          pos_ub=None if dub is None else np.asarray(dub))
+        if vv.vel is None:
+            return None
+        if g is None:
+            g = directions(vv.dim, n_d)
+        tgt = np.empty((horizon + 1, vv.dim))
+        k_prev = 0
+        for c, k in seq:
+            if k >= 1:
+                m.add_rows(np.repeat(vv.pos[k][None, :], g.shape[0], axis=0), g,
+                           ub=radius_m + g @ cp_pos[c])
+            tgt[k_prev:k + 1] = cp_pos[c]
+            k_prev = k + 1
+        tgt[k_prev:] = cp_pos[fol] if fol >= 0 else np.asarray(state, float)[:vv.dim]
+        m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-tgt[1:].ravel(), weight=1.0)
+        out_vars.append(vv)
+    res = m.solve(time_limit_s=0.05, threads=threads)
+    if res.status != "optimal" or res.x is None:
+        return None
+    x = res.x
+    return [{"pos": x[vv.pos], "vel": x[vv.vel], "ctrl": x[vv.ctrl]}  # type: ignore[index]
+            for vv in out_vars]
+
+
+def _collision_choice(prob: SubsystemProblem, sep: PairSeparation, positions: FloatArray, *,
+                      d_col_m: float, strict: bool) -> dict[int, float] | None:
+    """Values of the collision binaries for given trajectories ``(V, N + 1, dim)``.
+
+    Per pair-step with binaries, the direction with the largest projected
+    separation gets ``b = 0``, the others 1. With ``strict``, ``None`` is
+    returned when that direction does not reach ``d_col`` (hard mode) --
+    the trajectories collide; soft mode then pays the violation binary.
+    """
+    g = directions(prob.dim, prob.n_d)
+    out: dict[int, float] = {}
+    soft = bool(np.any(sep.b >= 0))
+    for p, (i, j) in enumerate(sep.pairs):
+        r = positions[i, sep.steps] - positions[j, sep.steps]  # (K, dim)
+        proj = r @ g.T
+        bd = sep.b_dir[p]
+        have = bd >= 0
+        proj = np.where(have, proj, -np.inf)
+        best = np.argmax(proj, axis=1)
+        for kk in range(bd.shape[0]):
+            if not have[kk].any():
+                continue
+            ok = proj[kk, best[kk]] >= d_col_m + 1e-6
+            if strict and not ok and not (soft and sep.b[p, kk] >= 0):
+                return None
+            violate = strict and not ok
+            for gi in np.flatnonzero(have[kk]):
+                out[int(bd[kk, gi])] = 1.0 if (violate or gi != best[kk]) else 0.0
+            if sep.b[p, kk] >= 0:
+                out[int(sep.b[p, kk])] = 1.0 if violate else 0.0
+    return out

@@ -1,0 +1,325 @@
+"""``skyplume reproduce patrol``: Table 4.1 checkpoints-only patrol (thesis sec. 4.5).
+
+Every vehicle runs its own decentralized MPC (:class:`agents.control.mpc.MpcController`)
+each ``dt = 1 s`` in a simple synchronous loop (the full agent loop comes
+later): all vehicles see the same snapshot of the team (perfect communication
+within ``d_com = 1000 m``), and every one applies only its own first move.
+
+Plant: a 3-D double integrator driven by the MPC's first acceleration plus a
+per-step Gaussian acceleration disturbance (``accel_noise_m_s2`` per axis),
+integrated exactly in ``substeps`` sub-steps with the velocity clipped to
+``v_max``; the separation is sampled at every sub-step. Penalty bookkeeping
+(4.2): at each control instant a checkpoint within ``d_check`` (Euclidean) of
+any vehicle is reset to 0, every other one grows by ``priority * dp``.
+
+Outputs (``patrol.json`` / ``patrol_<n>uav.json`` and a PNG):
+``avg_max_penalty`` / ``avg_mean_penalty`` (time averages over the run, one
+value per seed), ``min_separation`` [m], ``no_command_steps`` (controller
+calls that fell back to the safe brake command), ``step_time`` {median, p95,
+max} [s] of one controller call (model build + heuristic + solve), the
+time series of the first seed and its trajectories.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.control.mpc import MpcController, MpcSettings, quadrotor
+from agents.control.terms.checkpoints import Checkpoints, advance_penalties
+
+logger = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+# Table 4.1 (thesis p. 85)
+TABLE41_STARTS: tuple[tuple[float, float, float], ...] = (
+    (20.0, 20.0, 10.0), (25.0, 25.0, 10.0),
+    # extra vehicles for the 3- and 4-vehicle variants (issue 3)
+    (30.0, 15.0, 10.0), (15.0, 30.0, 10.0),
+)
+TABLE41_CHECKPOINTS: tuple[tuple[float, float, float], ...] = (
+    (10.0, 20.0, 10.0), (10.0, -20.0, 10.0), (60.0, 10.0, 30.0),
+    (70.0, 40.0, 20.0), (80.0, -20.0, 20.0),
+)
+TABLE41_PENALTIES: tuple[float, ...] = (20.0, 15.0, 10.0, 5.0, 0.0)
+V_MAX_M_S = 8.0
+U_MAX_M_S2 = 3.0
+DURATION_S = 150.0
+
+
+def table41_settings(n_vehicles: int = 2, **overrides: Any) -> MpcSettings:
+    """MPC settings of Table 4.1 / DESIGN 2.2, checkpoints only, 100 ms budget.
+
+    The subsystem holds every vehicle (``max_subsystem = n_vehicles``, at least
+    the DESIGN default 3), so the 4-vehicle case is the hardest MILP.
+    """
+    kw: dict[str, Any] = dict(dt_s=1.0, horizon=10, n_d=8, d_check_m=5.0, d_col_m=2.0,
+                              q1=2.0, q2=1.0, q3=2000.0, q4=2000.0,
+                              max_subsystem=max(3, n_vehicles), time_limit_s=0.1,
+                              collision="hard", comm_range_m=1000.0, delta_p=1.0,
+                              domain_lb_m=(-500.0, -500.0, 0.0),
+                              domain_ub_m=(500.0, 500.0, 250.0))
+    kw.update(overrides)
+    return MpcSettings(**kw)
+
+
+def table41_checkpoints(penalties: Sequence[float] = TABLE41_PENALTIES) -> Checkpoints:
+    """The five checkpoints of Table 4.1 with the given penalties (priority 1)."""
+    return Checkpoints.make(np.array(TABLE41_CHECKPOINTS), np.asarray(penalties, float))
+
+
+@dataclass(frozen=True)
+class PatrolResult:
+    """One closed-loop run."""
+
+    times_s: FloatArray
+    penalty_max: FloatArray
+    penalty_mean: FloatArray
+    min_separation_m: float
+    separation_m: FloatArray
+    no_command_steps: int
+    step_times_s: list[float]
+    trajectories_m: FloatArray  # (V, T + 1, 3)
+    statuses: dict[str, int]
+
+    @property
+    def avg_max_penalty(self) -> float:
+        """Time average of the maximum penalty."""
+        return float(np.mean(self.penalty_max))
+
+    @property
+    def avg_mean_penalty(self) -> float:
+        """Time average of the mean penalty."""
+        return float(np.mean(self.penalty_mean))
+
+
+def run_patrol(
+    n_vehicles: int = 2,
+    *,
+    seed: int = 0,
+    settings: MpcSettings | None = None,
+    duration_s: float = DURATION_S,
+    accel_noise_m_s2: float = 0.3,
+    substeps: int = 10,
+    progress: Any = None,
+) -> PatrolResult:
+    """Run the Table 4.1 checkpoints-only patrol in closed loop.
+
+    Args:
+        n_vehicles: 1-4 (starts of Table 4.1, then (30,15,10) and (15,30,10)).
+        seed: plant-noise seed.
+        settings: MPC settings (default :func:`table41_settings`).
+        duration_s: simulated time [s].
+        accel_noise_m_s2: standard deviation of the per-step acceleration
+            disturbance per axis [m/s^2].
+        substeps: plant integration sub-steps per control step.
+        progress: optional callable ``progress(n_steps_done)``.
+    """
+    if not 1 <= n_vehicles <= len(TABLE41_STARTS):
+        raise ValueError(f"n_vehicles must be 1..{len(TABLE41_STARTS)}, got {n_vehicles}")
+    st = settings or table41_settings(n_vehicles)
+    rng = np.random.default_rng(seed)
+    dt = st.dt_s
+    n_steps = int(round(duration_s / dt))
+    ids = [f"uav{i}" for i in range(n_vehicles)]
+    pos = np.array(TABLE41_STARTS[:n_vehicles], dtype=float)
+    vel = np.zeros_like(pos)
+    cps = table41_checkpoints()
+    cp_pos = cps.positions_m
+    growth = st.delta_p * cps.priorities
+    pen = cps.penalties.copy()
+    ctrls = [MpcController(st) for _ in ids]
+    traj = np.empty((n_vehicles, n_steps + 1, 3))
+    traj[:, 0] = pos
+    p_max = np.empty(n_steps)
+    p_mean = np.empty(n_steps)
+    sep_series = np.full(n_steps, np.inf)
+    step_times: list[float] = []
+    statuses: dict[str, int] = {}
+    no_cmd = 0
+
+    def min_sep(p: FloatArray) -> float:
+        if n_vehicles < 2:
+            return float("inf")
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+        return float(d[np.triu_indices(n_vehicles, 1)].min())
+
+    for k in range(n_steps):
+        visited = np.any(np.linalg.norm(pos[:, None] - cp_pos[None], axis=-1) <= st.d_check_m,
+                         axis=0)
+        p_max[k] = pen.max()
+        p_mean[k] = pen.mean()
+        views = [quadrotor(ids[i], pos[i], vel[i], v_max_m_s=V_MAX_M_S, u_max_m_s2=U_MAX_M_S2)
+                 for i in range(n_vehicles)]
+        known = Checkpoints.make(cp_pos, pen, priorities=cps.priorities)
+        accel = np.zeros_like(pos)
+        for i in range(n_vehicles):
+            t0 = time.perf_counter()
+            cmd = ctrls[i].step(views[i], views[:i] + views[i + 1:], known)
+            step_times.append(time.perf_counter() - t0)
+            key = f"{cmd.status}/{cmd.source}"
+            statuses[key] = statuses.get(key, 0) + 1
+            if cmd.status == "fallback":
+                no_cmd += 1
+            accel[i] = cmd.control
+        pen = advance_penalties(pen, visited, growth=growth)
+        # plant: exact double integrator, constant disturbance per control step
+        acc = np.clip(accel, -U_MAX_M_S2, U_MAX_M_S2) + rng.normal(
+            0.0, accel_noise_m_s2, size=accel.shape)
+        h = dt / substeps
+        sep = min_sep(pos)
+        for _ in range(substeps):
+            pos = pos + h * vel + 0.5 * h * h * acc
+            vel = np.clip(vel + h * acc, -V_MAX_M_S, V_MAX_M_S)
+            sep = min(sep, min_sep(pos))
+        sep_series[k] = sep
+        traj[:, k + 1] = pos
+        if progress is not None:
+            progress(1)
+    return PatrolResult(
+        times_s=np.arange(n_steps) * dt, penalty_max=p_max, penalty_mean=p_mean,
+        min_separation_m=float(sep_series.min()) if n_vehicles > 1 else float("inf"),
+        separation_m=sep_series, no_command_steps=no_cmd, step_times_s=step_times,
+        trajectories_m=traj, statuses=statuses)
+
+
+def _timing(samples: list[float]) -> dict[str, float]:
+    from skyplume.bench import timing_stats
+
+    return timing_stats(samples)
+
+
+def summarize(results: Sequence[PatrolResult], *, n_vehicles: int,
+              settings: MpcSettings) -> dict[str, Any]:
+    """The patrol.json document for a list of per-seed runs."""
+    first = results[0]
+    all_times = [t for r in results for t in r.step_times_s]
+    statuses: dict[str, int] = {}
+    for r in results:
+        for key, n in r.statuses.items():
+            statuses[key] = statuses.get(key, 0) + n
+    sep = min(r.min_separation_m for r in results)
+    return {
+        "scenario": "Table 4.1 checkpoints only",
+        "vehicles": n_vehicles,
+        "seeds": len(results),
+        "duration_s": float(first.times_s.size * settings.dt_s),
+        "avg_max_penalty": [r.avg_max_penalty for r in results],
+        "avg_mean_penalty": [r.avg_mean_penalty for r in results],
+        "avg_max_penalty_mean": float(np.mean([r.avg_max_penalty for r in results])),
+        "avg_mean_penalty_mean": float(np.mean([r.avg_mean_penalty for r in results])),
+        "min_separation": sep if np.isfinite(sep) else None,
+        "d_col": settings.d_col_m,
+        "no_command_steps": int(sum(r.no_command_steps for r in results)),
+        "controller_calls": len(all_times),
+        "step_time": _timing(all_times),
+        "statuses": statuses,
+        "settings": {
+            "time_limit_s": settings.time_limit_s, "horizon": settings.horizon,
+            "n_d": settings.n_d, "d_check_m": settings.d_check_m, "max_subsystem":
+            settings.max_subsystem, "collision": settings.collision,
+            "visit_margin_m": settings.visit_margin_m, "heuristic": settings.heuristic,
+        },
+        "series": {
+            "times": first.times_s.tolist(),
+            "penalty_max": first.penalty_max.tolist(),
+            "penalty_mean": first.penalty_mean.tolist(),
+            "separation": [None if not np.isfinite(s) else s for s in first.separation_m],
+        },
+        "trajectories": first.trajectories_m.round(3).tolist(),
+    }
+
+
+def plot(results: Sequence[PatrolResult], path: Path, *, title: str) -> None:
+    """Max/mean penalty over time (all seeds), trajectories and separation (first seed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    for n, r in enumerate(results):
+        ax[0].plot(r.times_s, r.penalty_max, color="C3", alpha=0.35 if n else 0.9,
+                   label="max penalty" if n == 0 else None)
+        ax[0].plot(r.times_s, r.penalty_mean, color="C0", alpha=0.35 if n else 0.9,
+                   label="mean penalty" if n == 0 else None)
+    ax[0].set_xlabel("t [s]")
+    ax[0].set_ylabel("checkpoint penalty")
+    ax[0].legend()
+    ax[0].set_title(title)
+    first = results[0]
+    cp = np.array(TABLE41_CHECKPOINTS)
+    for v in range(first.trajectories_m.shape[0]):
+        tr = first.trajectories_m[v]
+        ax[1].plot(tr[:, 0], tr[:, 1], lw=1, label=f"uav{v}")
+    ax[1].scatter(cp[:, 0], cp[:, 1], marker="s", color="k", zorder=3, label="checkpoints")
+    ax[1].set_aspect("equal")
+    ax[1].set_xlabel("x [m]")
+    ax[1].set_ylabel("y [m]")
+    ax[1].legend(fontsize=7)
+    ax[1].set_title("trajectories (seed 0, x-y)")
+    if np.isfinite(first.separation_m).any():
+        ax[2].plot(first.times_s, first.separation_m, color="C2")
+    ax[2].axhline(2.0, color="k", ls="--", lw=1, label="d_col")
+    ax[2].set_yscale("log")
+    ax[2].set_xlabel("t [s]")
+    ax[2].set_ylabel("min separation [m]")
+    ax[2].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> list[Path]:
+    """Entry point of ``skyplume reproduce patrol``."""
+    from skyplume.cli import CliError
+
+    n_v = 2 if getattr(args, "vehicles", None) is None else int(args.vehicles)
+    if not 1 <= n_v <= len(TABLE41_STARTS):
+        raise CliError(f"--vehicles must be 1..{len(TABLE41_STARTS)}")
+    n_seeds = 5 if getattr(args, "seeds", None) is None else int(args.seeds)
+    if n_seeds < 1:
+        raise CliError("--seeds must be >= 1")
+    duration = DURATION_S
+    if getattr(args, "runs", None) is not None:
+        raise CliError("patrol takes --seeds, not --runs")
+    settings = table41_settings(n_v)
+    dur_override = getattr(args, "duration", None)
+    if dur_override is not None:
+        duration = float(dur_override)
+    tl = getattr(args, "time_limit", None)
+    if tl is not None:
+        settings = replace(settings, time_limit_s=float(tl))
+    base = int(getattr(args, "seed", 0) or 0)
+    n_steps = int(round(duration / settings.dt_s))
+    bar = None
+    if not getattr(args, "no_progress", False):
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps * n_seeds, desc=f"patrol {n_v} uav", unit="step")
+    results = []
+    try:
+        for s in range(n_seeds):
+            results.append(run_patrol(n_v, seed=base + s, settings=settings,
+                                      duration_s=duration,
+                                      progress=None if bar is None else bar.update))
+    finally:
+        if bar is not None:
+            bar.close()
+    doc = summarize(results, n_vehicles=n_v, settings=settings)
+    out: Path = args.out
+    stem = "patrol" if n_v == 2 else f"patrol_{n_v}uav"
+    json_path = out / f"{stem}.json"
+    png_path = out / f"{stem}.png"
+    json_path.write_text(json.dumps(doc, indent=1) + "\n")
+    plot(results, png_path, title=f"Table 4.1 checkpoints only, {n_v} vehicles")
+    return [json_path, png_path]
