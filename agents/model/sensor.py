@@ -50,13 +50,13 @@ class SensorModel:
 
     def weight_sigma(self, c: ArrayLike) -> NDArray[np.float64]:
         """Standard deviation [kg/m^3] used to weight a reading or prediction ``c``."""
-        c = np.abs(np.asarray(c, dtype=float))
-        return np.sqrt((c / self.alpha) ** 2 + self.sigma_floor_kg_m3**2)
+        mag = np.abs(np.asarray(c, dtype=float))
+        return np.sqrt((mag / self.alpha) ** 2 + self.sigma_floor_kg_m3**2)
 
     def simulate(self, c_true: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
         """Noisy readings for true concentrations ``c_true`` (eq. 3.23), clipped at 0."""
-        c = np.asarray(c_true, dtype=float)
-        sigma = c / self.alpha
+        conc = np.asarray(c_true, dtype=float)
+        sigma = conc / self.alpha
         if self.simulate_floor:
             sigma = np.sqrt(sigma**2 + self.sigma_floor_kg_m3**2)
-        return np.maximum(c + sigma * rng.standard_normal(c.shape), 0.0)
+        return np.maximum(conc + sigma * rng.standard_normal(conc.shape), 0.0)
