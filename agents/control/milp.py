@@ -57,6 +57,19 @@ _LIMIT_STATUSES = {
 }
 _FEASIBLE_PRIMAL = 2  # HiGHS SolutionStatus kSolutionStatusFeasible
 
+# highspy.Highs wraps the core class with Python callbacks whose set-up prints the
+# HiGHS banner to stdout once per process, before output_flag can be cleared. The
+# core class has the same solver API (run, passModel, setSolution, getInfo) and
+# stays silent; fall back to the public class if a highspy version lacks it.
+_HIGHS_CLASS: Any = getattr(getattr(highspy, "_core", None), "_Highs", None) or highspy.Highs
+
+
+def new_highs() -> Any:
+    """A HiGHS instance with logging off (no banner, no solver log)."""
+    h = _HIGHS_CLASS()
+    h.setOptionValue("output_flag", False)
+    return h
+
 
 @dataclass(frozen=True)
 class MilpResult:
@@ -609,14 +622,19 @@ class Milp:
         return float(self._cost[: self._ncols] @ np.asarray(x, dtype=float) + self.offset)
 
     # -------------------------------------------------------------------- solve
-    def to_highs(self, *, highs: highspy.Highs | None = None) -> highspy.Highs:
-        """Pass the model to a (new or given, cleared) HiGHS instance, silenced."""
-        h = highs if highs is not None else highspy.Highs()
+    def to_highs(self, *, highs: Any | None = None, relax: bool = False) -> Any:
+        """Pass the model to a (new or given, cleared) HiGHS instance, silenced.
+
+        Args:
+            highs: an existing instance to reuse (its model is replaced).
+            relax: pass the LP relaxation (integrality dropped).
+        """
+        h = highs if highs is not None else new_highs()
         h.setOptionValue("output_flag", False)
         h.clearModel()
         start, index, value, rlb, rub = self.csr()
         n = self._ncols
-        integ = self._integ[:n]
+        integ = np.zeros(n, dtype=np.int32) if relax else self._integ[:n]
         status = h.passModel(
             n, self._nrows, int(index.size), 2, 1, float(self.offset),
             np.ascontiguousarray(self._cost[:n]), np.ascontiguousarray(self._lb[:n]),
@@ -633,9 +651,11 @@ class Milp:
         time_limit_s: float = INF,
         mip_rel_gap: float = 1e-4,
         mip_start: ArrayLike | None = None,
+        partial_start: tuple[ArrayLike, ArrayLike] | None = None,
         threads: int = 1,
         presolve: Literal["choose", "on", "off"] = "choose",
         random_seed: int = 0,
+        relax: bool = False,
         options: Mapping[str, bool | int | float | str] | None = None,
     ) -> MilpResult:
         """Solve with HiGHS; never raises for solver failures (status ``error``).
@@ -645,16 +665,20 @@ class Milp:
             mip_rel_gap: relative gap at which a MIP counts as optimal.
             mip_start: a full column vector passed with ``setSolution``; HiGHS
                 checks it and, if feasible, uses it as the first incumbent.
+            partial_start: ``(idx, values)`` for some columns only; HiGHS tries
+                to complete it (a sub-MIP with those columns fixed) into an
+                incumbent. Ignored when ``mip_start`` is given.
             threads: HiGHS threads.
             presolve: HiGHS ``presolve`` option.
             random_seed: HiGHS ``random_seed`` (runs are deterministic for a seed).
+            relax: solve the LP relaxation instead (integrality dropped).
             options: further HiGHS options by name (e.g. ``mip_heuristic_effort``).
 
         Returns:
             A :class:`MilpResult`.
         """
         try:
-            h = self.to_highs()
+            h = self.to_highs(relax=relax)
             h.setOptionValue("time_limit", float(max(time_limit_s, 0.0)))
             h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
             h.setOptionValue("threads", int(threads))
@@ -672,6 +696,13 @@ class Milp:
                 sol.value_valid = True
                 if h.setSolution(sol) == highspy.HighsStatus.kError:
                     logger.debug("HiGHS rejected the MIP start")
+            elif partial_start is not None:
+                pidx = np.asarray(partial_start[0], dtype=np.int32).ravel()
+                pval = np.asarray(partial_start[1], dtype=float).ravel()
+                if pidx.shape != pval.shape:
+                    raise ValueError("partial_start: idx and values differ in size")
+                if h.setSolution(int(pidx.size), pidx, pval) == highspy.HighsStatus.kError:
+                    logger.debug("HiGHS rejected the partial MIP start")
             h.run()
         except Exception as exc:  # noqa: BLE001 - a solver failure must not reach the loop
             logger.warning("MILP solve failed: %s", exc)
@@ -679,7 +710,7 @@ class Milp:
         return _result(h, self._ncols)
 
 
-def _result(h: highspy.Highs, ncols: int) -> MilpResult:
+def _result(h: Any, ncols: int) -> MilpResult:
     ms = h.getModelStatus()
     info = h.getInfo()
     msg = h.modelStatusToString(ms)

@@ -263,7 +263,7 @@ def test_time_limit_with_mip_start_returns_the_start() -> None:
 
 
 def test_infeasible_mip_start_is_ignored() -> None:
-    m, start = _knapsack()
+    m, start = _knapsack(n=20)
     bad = np.ones_like(start)
     assert m.max_violation(bad) > 0
     r = m.solve(time_limit_s=5.0, mip_start=bad)
@@ -271,3 +271,31 @@ def test_infeasible_mip_start_is_ignored() -> None:
     with pytest.raises(ValueError):
         m.add_rows([[0, 99999]], [1.0, 1.0])
     assert m.solve(time_limit_s=1.0, mip_start=np.zeros(3)).status == "error"
+
+
+def test_partial_start_is_completed() -> None:
+    m, start = _knapsack(n=20)
+    on = np.flatnonzero(start > 0.5)[:5]
+    r = m.solve(time_limit_s=5.0, partial_start=(on, np.ones(on.size)))
+    assert r.ok and r.x is not None and m.max_violation(r.x) < 1e-6
+
+
+def test_relaxation_bounds_the_mip() -> None:
+    m, _ = _knapsack(n=20)
+    lp = m.solve(time_limit_s=5.0, relax=True)
+    mip = m.solve(time_limit_s=5.0)
+    assert lp.status == "optimal" and mip.ok
+    assert lp.objective <= mip.objective + 1e-9
+    assert lp.x is not None
+    assert np.any(np.abs(lp.x - np.round(lp.x)) > 1e-6)  # the LP optimum is fractional
+
+
+def test_no_banner_on_stdout(capfd: pytest.CaptureFixture[str]) -> None:
+    import subprocess
+    import sys
+
+    code = ("from agents.control.milp import Milp\n"
+            "m = Milp(); m.add_var(lb=0.0, ub=1.0, cost=1.0); print(m.solve().status)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "optimal"
