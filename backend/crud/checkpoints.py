@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from agents.protocol.scenario import Checkpoint as ScenarioCheckpoint
 from agents.protocol.scenario import Domain
-from backend.crud.errors import ConflictError, InvalidError, NotFoundError
+from backend.crud.errors import ConflictError, InvalidError, NotFoundError, rollback_on_error
 from backend.crud.events import record_event
 from backend.crud.missions import TERMINAL_STATUSES, get_mission, lock_mission
 from backend.models import Checkpoint, CheckpointEdit, EventKind, Mission
@@ -90,6 +90,7 @@ def _history(
     )
 
 
+@rollback_on_error
 def add_checkpoint(
     db: Session, mission_id: int, checkpoint: ScenarioCheckpoint, *, actor: str
 ) -> tuple[Mission, Checkpoint]:
@@ -115,6 +116,7 @@ def add_checkpoint(
     return mission, row
 
 
+@rollback_on_error
 def edit_checkpoint(
     db: Session, mission_id: int, checkpoint_id: str, changes: CheckpointUpdate, *, actor: str
 ) -> tuple[Mission, Checkpoint]:
@@ -145,6 +147,7 @@ def get_unchanged(db: Session, mission_id: int, checkpoint_id: str) -> tuple[Mis
     return mission, _find(mission, checkpoint_id)
 
 
+@rollback_on_error
 def delete_checkpoint(db: Session, mission_id: int, checkpoint_id: str, *, actor: str) -> Mission:
     """Remove a checkpoint; its history stays (commits)."""
     mission = _editable(db, mission_id)

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any, ParamSpec, TypeVar
+
+from sqlalchemy.orm import Session
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class ServiceError(Exception):
@@ -45,3 +52,23 @@ class InvalidError(ServiceError):
     def __init__(self, message: str, *, loc: Sequence[str | int] = ("body",)) -> None:
         super().__init__(message)
         self.loc = tuple(loc)
+
+
+def rollback_on_error(func: Callable[P, R]) -> Callable[P, R]:
+    """End the transaction of the session (first argument) when ``func`` raises.
+
+    A write takes the mission's row lock first; an error after that must not
+    leave the lock held (SQLite would block every other writer).
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return func(*args, **kwargs)
+        except BaseException:
+            db: Any = args[0]
+            if isinstance(db, Session):
+                db.rollback()
+            raise
+
+    return wrapper

@@ -21,7 +21,7 @@ from sqlalchemy.orm import Session
 
 from agents.protocol.scenario import ScenarioError, parse_scenario
 from backend.core.ports import Command, MissionSupervisor
-from backend.crud.errors import ConflictError, NotAvailableError, UpstreamError
+from backend.crud.errors import ConflictError, NotAvailableError, UpstreamError, rollback_on_error
 from backend.crud.events import record_event
 from backend.crud.missions import ACTIVE_STATUSES, get_mission, lock_mission
 from backend.models import EventKind, Mission, MissionStatus, utcnow
@@ -61,6 +61,7 @@ def _no_supervisor(action: str) -> NotAvailableError:
     )
 
 
+@rollback_on_error
 def launch(
     db: Session,
     mission_id: int,
@@ -105,6 +106,7 @@ def launch(
         return get_mission(db, mission_id)
 
 
+@rollback_on_error
 def command(
     db: Session,
     mission_id: int,
@@ -145,6 +147,7 @@ def command(
         return get_mission(db, mission_id)
 
 
+@rollback_on_error
 def finish(
     db: Session, mission_id: int, *, failed: bool = False, message: str = ""
 ) -> Mission:

@@ -10,7 +10,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session, selectinload
 
 from agents.protocol.scenario import Scenario, ScenarioError, parse_scenario
-from backend.crud.errors import ConflictError, InvalidError, NotFoundError
+from backend.crud.errors import ConflictError, InvalidError, NotFoundError, rollback_on_error
 from backend.crud.events import record_event
 from backend.models import (
     Checkpoint,
@@ -132,6 +132,7 @@ def lock_mission(db: Session, mission_id: int) -> Mission:
     return get_mission(db, mission_id)
 
 
+@rollback_on_error
 def create_mission(db: Session, scenario: Scenario, *, actor: str) -> Mission:
     """Store a new draft mission (commits).
 
@@ -205,6 +206,7 @@ def list_missions(
     return rows, None
 
 
+@rollback_on_error
 def update_mission(db: Session, mission_id: int, scenario: Scenario, *, actor: str) -> Mission:
     """Replace a draft mission's document (commits).
 
@@ -224,6 +226,8 @@ def update_mission(db: Session, mission_id: int, scenario: Scenario, *, actor: s
         )
     mission.name = scenario.name
     mission.scenario = document
+    mission.vehicles = []
+    db.flush()  # the unit of work inserts before it deletes: free the ids first
     mission.vehicles = _vehicles(scenario)
     _replace_checkpoints(db, mission, scenario, actor=actor)
     record_event(db, mission.id, EventKind.updated, actor=actor, message="document replaced")
@@ -261,6 +265,7 @@ def _replace_checkpoints(db: Session, mission: Mission, scenario: Scenario, *, a
         mission.checkpoint_version = version
 
 
+@rollback_on_error
 def delete_mission(db: Session, mission_id: int) -> None:
     """Delete a mission and everything it produced (commits).
 
@@ -276,6 +281,7 @@ def delete_mission(db: Session, mission_id: int) -> None:
     db.commit()
 
 
+@rollback_on_error
 def clone_mission(db: Session, mission_id: int, *, name: str | None, actor: str) -> Mission:
     """A new draft with the mission's current document (commits)."""
     source = get_mission(db, mission_id)
@@ -301,6 +307,7 @@ def acknowledged_version(mission: Mission) -> int | None:
     return min(a for a in acked if a is not None)
 
 
+@rollback_on_error
 def store_result(db: Session, mission_id: int, document: dict[str, Any]) -> Mission:
     """Attach the result document (DESIGN 2.3) to a mission (commits).
 
