@@ -153,6 +153,13 @@ _SPECS: tuple[KeySpec, ...] = (
             "agent <vid>", "world", "each tick (fast mode)", _LOCKSTEP),
     KeySpec("world_alive", "world/alive", "-", Kind.LIVELINESS,
             "world (token)", "agents, simulate", "while running", _CONTROL),
+    KeySpec("mission", "mission", "empty query -> Scenario JSON (agents.protocol.scenario)",
+            Kind.QUERYABLE, "backend / simulate (answers)", "agents, world (query at start)",
+            "once per process start", _CONTROL),
+    KeySpec("events", "vehicle/{vid}/events", "AgentEvent (agents.agent.report)", Kind.PUBSUB,
+            "agent <vid>", "backend, simulate", "on each event", _EVERY),
+    KeySpec("report", "vehicle/{vid}/report", "AgentReport (agents.agent.report)", Kind.PUBSUB,
+            "agent <vid>", "simulate, backend", "at mission end", _EVERY),
 )  # fmt: skip
 
 KEYS: dict[str, KeySpec] = {s.name: s for s in _SPECS}
