@@ -209,7 +209,7 @@ def quadrotor(vehicle_id: str, position_m: ArrayLike, velocity_m_s: ArrayLike = 
                                                   dim=3), discretization=discretization)
     state = np.concatenate([np.asarray(position_m, float), np.asarray(velocity_m_s, float)])
     wp = None if waypoint_m is None else np.asarray(waypoint_m, dtype=float)
-    return VehicleView(vehicle_id, model, state, wp)
+    return VehicleView(vehicle_id, model, state, wp)  # type: ignore[arg-type]
 
 
 def select_subsystem(own: VehicleView, teammates: Sequence[VehicleView], *,
@@ -240,7 +240,9 @@ class MpcCommand:
             found within the budget) or ``fallback`` (safe command).
         reason: why a fallback or a non-optimal plan (empty when optimal).
         source: where the applied plan came from: ``mip`` (HiGHS improved or
-            proved it), ``heuristic`` (the MIP start, unimproved) or ``safe``.
+            proved it), ``heuristic`` (the MIP start, unimproved), ``previous``
+            (this step's solve gave nothing: the previous plan's next move) or
+            ``safe`` (brake / hold heading).
         velocity: the velocity state after the first step (sec. 4.4.1): ``v^1``
             [m/s] for a double integrator, ``(vz, omega)`` [m/s, rad/s] for a
             fixed-wing.
@@ -259,7 +261,7 @@ class MpcCommand:
     vehicle_id: str
     status: MpcStatus
     reason: str
-    source: Literal["mip", "heuristic", "safe"]
+    source: Literal["mip", "heuristic", "previous", "safe"]
     velocity: FloatArray
     control: FloatArray
     plan_m: FloatArray
@@ -388,6 +390,10 @@ class _Previous:
     ids: tuple[str, ...]
     cp_active: IntArray
     visits: dict[str, list[tuple[int, int]]]  # vehicle id -> [(input cp index, step)]
+    controls: FloatArray | None = None  # own inputs (N, n_u) of the applied plan
+    velocities: FloatArray | None = None  # own velocities (N + 1, dim)
+    plan_m: FloatArray | None = None  # own positions (N + 1, dim)
+    age: int = 0  # steps since the plan was computed
 
 
 class MpcController:
@@ -459,8 +465,8 @@ class MpcController:
                          mip_start=start, threads=st.threads)
         t_end = self._clock()
         x: FloatArray | None = res.x if res.ok else None
-        source: Literal["mip", "heuristic", "safe"] = "mip"
-        reason = "" if res.status == "optimal" else res.status
+        source: Literal["mip", "heuristic", "previous", "safe"] = "mip"
+        reason: str = "" if res.status == "optimal" else res.status
         if x is None and start is not None:
             # HiGHS ended without an incumbent (e.g. rejected the start): the
             # LP-completed heuristic plan is itself feasible, use it.
@@ -470,6 +476,10 @@ class MpcController:
               <= 1e-7 * max(1.0, abs(res.objective))):
             source = "heuristic"
         if x is None:
+            shifted = self._shifted_plan(own, ids, f"{res.status}: {res.message}", t0, t_build,
+                                         prob)
+            if shifted is not None:
+                return shifted
             self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
                            res.status, res.message)
             return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
@@ -542,8 +552,10 @@ class MpcController:
             x0 = np.asarray(veh.state, float)
             dim = prob.dim
             if is_di[v]:
+                model = prob.models[v]
+                assert isinstance(model, DoubleIntegrator)
                 brake = brake_path(x0[:dim], x0[dim:2 * dim], horizon=n, dt_s=st.dt_s,
-                                   u_max_m_s2=float(np.min(prob.models[v].spec.u_max)))
+                                   u_max_m_s2=float(np.min(model.spec.u_max)))
             else:
                 brake = np.repeat(x0[None, :dim], n + 1, axis=0)
             for seq in options[v]:
@@ -609,10 +621,24 @@ class MpcController:
                              [np.asarray(v.state, float)[:prob.dim] for v in team])
         fixed: dict[int, float] = {}
         positions: list[FloatArray] = []
-        trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
-                                 visits, follow, cp_pos, radius_m=cpv.radius_m,
-                                 horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
-                                 domain=(st.domain_lb_m, st.domain_ub_m), threads=st.threads)
+        rows: list[tuple[int, int, int, FloatArray]] = []
+        trajs = None
+        for _ in range(3):
+            trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
+                                     visits, follow, cp_pos, radius_m=cpv.radius_m,
+                                     horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
+                                     domain=(st.domain_lb_m, st.domain_ub_m),
+                                     threads=st.threads, separations=rows,
+                                     d_col_m=st.d_col_m)
+            if trajs is None or sep is None or not sep.b_dir.size or st.collision == "soft":
+                break
+            # trajectories planned apart may collide: separate the offending
+            # pair-steps along their best direction and plan again
+            new = _conflicts(prob, sep, np.stack([t["pos"] for t in trajs]),
+                             d_col_m=st.d_col_m)
+            if not new:
+                break
+            rows.extend(new)
         if trajs is None:
             return None, None
         for vv, traj in zip(prob.vehicles, trajs):
@@ -705,7 +731,8 @@ class MpcController:
     # --------------------------------------------------------------- results
     def _command(self, own: VehicleView, team: Sequence[VehicleView], prob: SubsystemProblem,
                  cpv: CheckpointVars | None, x: FloatArray, res: MilpResult,
-                 source: Literal["mip", "heuristic", "safe"], reason: str, t0: float,
+                 source: Literal["mip", "heuristic", "previous", "safe"], reason: str,
+                 t0: float,
                  t_build: float, t_end: float,
                  start_visits: dict[str, list[tuple[int, int]]] | None) -> MpcCommand:
         ownv = prob.vehicles[0]
@@ -726,7 +753,10 @@ class MpcController:
                 visits[veh.vehicle_id] = [(int(cpv.active[cs[o]]), int(ks[o])) for o in order]
             self._prev = _Previous(tuple(v.vehicle_id for v in team), cpv.active.copy(), visits)
         else:
-            self._prev = None
+            self._prev = _Previous(tuple(v.vehicle_id for v in team), np.empty(0, np.int64), {})
+        self._prev.controls = x[ownv.ctrl]
+        self._prev.velocities = x[ownv.vel] if ownv.vel is not None else None
+        self._prev.plan_m = plans[0]
         status: MpcStatus = "optimal" if res.status == "optimal" and source == "mip" else "feasible"
         if status == "feasible" and not reason:
             reason = res.status
@@ -742,6 +772,34 @@ class MpcController:
             mip_gap=float(res.mip_gap) if res.ok else math.inf,
             objective=float(prob.milp.objective_value(x)),
             rows=prob.milp.num_rows, cols=prob.milp.num_cols, binaries=n_bin)
+
+    def _shifted_plan(self, own: VehicleView, ids: tuple[str, ...], why: str, t0: float,
+                      t_build: float, prob: SubsystemProblem) -> MpcCommand | None:
+        """The previous plan's next move (a plan that existed and was feasible for
+        the predicted state), when this step's solve produced nothing."""
+        prev = self._prev
+        if (prev is None or prev.controls is None or prev.velocities is None
+                or prev.plan_m is None):
+            return None
+        k = prev.age + 1
+        if k >= prev.controls.shape[0]:
+            return None
+        prev.age = k
+        # later visits of the old plan are one step closer
+        prev.visits = {vid: [(c, kk - 1) for c, kk in seq if kk - 1 >= 1]
+                       for vid, seq in prev.visits.items()}
+        plan = np.concatenate([prev.plan_m[k:], np.repeat(prev.plan_m[-1:], k, axis=0)])
+        t_end = self._clock()
+        self._log.warn("shifted", "MPC for %s: %s; applying the previous plan",
+                       own.vehicle_id, why)
+        return MpcCommand(
+            vehicle_id=own.vehicle_id, status="feasible", reason=f"{why}; previous plan",
+            source="previous", velocity=prev.velocities[k + 1].copy(),
+            control=prev.controls[k].copy(), plan_m=plan,
+            team_plans_m={own.vehicle_id: plan}, subsystem=ids,
+            visits=tuple(prev.visits.get(own.vehicle_id, [])),
+            build_time_s=t_build - t0, solve_time_s=t_end - t_build, total_time_s=t_end - t0,
+            rows=prob.milp.num_rows, cols=prob.milp.num_cols, binaries=prob.milp.num_integer)
 
     def _fallback(self, own: VehicleView, ids: tuple[str, ...], reason: str, t0: float,
                   t_build: float, *, res: MilpResult | None = None,
@@ -795,9 +853,12 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      n_d: int,
                      domain: tuple[tuple[float, float, float] | None,
                                    tuple[float, float, float] | None],
-                     threads: int) -> list[dict[str, FloatArray]] | None:
-    """Every vehicle's trajectory through its planned visits, each on its own
-    (one block-diagonal LP of ~100 columns per vehicle, no coupling rows).
+                     threads: int,
+                     separations: Sequence[tuple[int, int, int, FloatArray]] = (),
+                     d_col_m: float = 0.0) -> list[dict[str, FloatArray]] | None:
+    """Every vehicle's trajectory through its planned visits (one LP of ~100
+    columns per vehicle, coupled only by the given separation rows
+    ``g . (p_i^k - p_j^k) >= d_col`` for ``(i, j, k, g)`` in ``separations``).
 
     Rows: the vehicles' dynamics and, per planned visit ``(c, k)``, the
     linearized distance rows ``g . (p^k - c) <= r`` (the same test the full
@@ -827,12 +888,30 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
         tgt[k_prev:] = cp_pos[fol] if fol >= 0 else np.asarray(state, float)[:vv.dim]
         m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-tgt[1:].ravel(), weight=1.0)
         out_vars.append(vv)
+    for i, j, k, gv in separations:
+        m.add_row(np.r_[out_vars[i].pos[k], out_vars[j].pos[k]], np.r_[gv, -gv], lb=d_col_m)
     res = m.solve(time_limit_s=0.05, threads=threads)
     if res.status != "optimal" or res.x is None:
         return None
     x = res.x
     return [{"pos": x[vv.pos], "vel": x[vv.vel], "ctrl": x[vv.ctrl]}  # type: ignore[index]
             for vv in out_vars]
+
+
+def _conflicts(prob: SubsystemProblem, sep: PairSeparation, positions: FloatArray, *,
+               d_col_m: float) -> list[tuple[int, int, int, FloatArray]]:
+    """Pair-steps with collision binaries whose best direction misses ``d_col``,
+    as ``(i, j, k, g_best)``."""
+    g = directions(prob.dim, prob.n_d)
+    out = []
+    for p, (i, j) in enumerate(sep.pairs):
+        r = positions[i, sep.steps] - positions[j, sep.steps]
+        proj = np.where(sep.b_dir[p] >= 0, r @ g.T, -np.inf)
+        best = np.argmax(proj, axis=1)
+        for kk in range(proj.shape[0]):
+            if np.isfinite(proj[kk, best[kk]]) and proj[kk, best[kk]] < d_col_m + 1e-6:
+                out.append((i, j, int(sep.steps[kk]), g[best[kk]].copy()))
+    return out
 
 
 def _collision_choice(prob: SubsystemProblem, sep: PairSeparation, positions: FloatArray, *,

@@ -27,7 +27,7 @@ import json
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -110,7 +110,9 @@ def run_patrol(
     duration_s: float = DURATION_S,
     accel_noise_m_s2: float = 0.3,
     substeps: int = 10,
+    waypoints_m: Sequence[Sequence[float]] | None = None,
     progress: Any = None,
+    on_command: Any = None,
 ) -> PatrolResult:
     """Run the Table 4.1 checkpoints-only patrol in closed loop.
 
@@ -122,7 +124,11 @@ def run_patrol(
         accel_noise_m_s2: standard deviation of the per-step acceleration
             disturbance per axis [m/s^2].
         substeps: plant integration sub-steps per control step.
+        waypoints_m: optional fixed waypoint per vehicle (switches on waypoint
+            following, J1), e.g. for the benchmark's "Table 4.1 with waypoints".
         progress: optional callable ``progress(n_steps_done)``.
+        on_command: optional callable ``on_command(command)`` for every
+            controller output (benchmark statistics).
     """
     if not 1 <= n_vehicles <= len(TABLE41_STARTS):
         raise ValueError(f"n_vehicles must be 1..{len(TABLE41_STARTS)}, got {n_vehicles}")
@@ -158,7 +164,8 @@ def run_patrol(
                          axis=0)
         p_max[k] = pen.max()
         p_mean[k] = pen.mean()
-        views = [quadrotor(ids[i], pos[i], vel[i], v_max_m_s=V_MAX_M_S, u_max_m_s2=U_MAX_M_S2)
+        views = [quadrotor(ids[i], pos[i], vel[i], v_max_m_s=V_MAX_M_S, u_max_m_s2=U_MAX_M_S2,
+                           waypoint_m=None if waypoints_m is None else waypoints_m[i])
                  for i in range(n_vehicles)]
         known = Checkpoints.make(cp_pos, pen, priorities=cps.priorities)
         accel = np.zeros_like(pos)
@@ -166,6 +173,8 @@ def run_patrol(
             t0 = time.perf_counter()
             cmd = ctrls[i].step(views[i], views[:i] + views[i + 1:], known)
             step_times.append(time.perf_counter() - t0)
+            if on_command is not None:
+                on_command(cmd)
             key = f"{cmd.status}/{cmd.source}"
             statuses[key] = statuses.get(key, 0) + 1
             if cmd.status == "fallback":
@@ -186,7 +195,7 @@ def run_patrol(
         if progress is not None:
             progress(1)
     return PatrolResult(
-        times_s=np.arange(n_steps) * dt, penalty_max=p_max, penalty_mean=p_mean,
+        times_s=np.arange(n_steps, dtype=float) * dt, penalty_max=p_max, penalty_mean=p_mean,
         min_separation_m=float(sep_series.min()) if n_vehicles > 1 else float("inf"),
         separation_m=sep_series, no_command_steps=no_cmd, step_times_s=step_times,
         trajectories_m=traj, statuses=statuses)
@@ -289,16 +298,11 @@ def run(args: argparse.Namespace) -> list[Path]:
     n_seeds = 5 if getattr(args, "seeds", None) is None else int(args.seeds)
     if n_seeds < 1:
         raise CliError("--seeds must be >= 1")
-    duration = DURATION_S
-    if getattr(args, "runs", None) is not None:
-        raise CliError("patrol takes --seeds, not --runs")
     settings = table41_settings(n_v)
-    dur_override = getattr(args, "duration", None)
-    if dur_override is not None:
-        duration = float(dur_override)
-    tl = getattr(args, "time_limit", None)
-    if tl is not None:
-        settings = replace(settings, time_limit_s=float(tl))
+    duration = DURATION_S
+    # --runs N shortens the run to N control steps (smoke tests); default 150 s
+    if getattr(args, "runs", None) is not None:
+        duration = int(args.runs) * settings.dt_s
     base = int(getattr(args, "seed", 0) or 0)
     n_steps = int(round(duration / settings.dt_s))
     bar = None
