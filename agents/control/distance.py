@@ -121,6 +121,7 @@ def add_distance(
     n_d: int,
     cost: ArrayLike = 0.0,
     other: ArrayLike | None = None,
+    prune: bool = True,
 ) -> IntArray:
     """Add linearized distances ``d[k] >= g_i . (p[k] - t[k])`` (2.32)/(2.33).
 
@@ -134,6 +135,9 @@ def add_distance(
             make it equal to ``d_lin``), broadcast to ``(K,)``.
         other: optional second position columns ``(K, dim)``: distance between
             two vehicles, ``g_i . (p[k] - q[k] - t[k])``.
+        prune: leave out rows that cannot be the maximum anywhere in the
+            columns' bounds (:func:`dominated_directions`); the optimal ``d``
+            is unchanged and, far from the target, most rows go.
 
     Returns:
         Distance columns ``d``, shape ``(K,)``, with bounds from interval
@@ -150,28 +154,72 @@ def add_distance(
     else:
         g_row = g
     gt = (t @ g.T) if t.ndim == 1 else (np.broadcast_to(t, (k, dim)) @ g.T)
-    return _add_distance_rows(milp, p, g_row, gt, k, cost)
+    return _add_distance_rows(milp, p, g_row, gt, k, cost, prune)
+
+
+def dominated_directions(x_lo: FloatArray, x_hi: FloatArray, g_row: FloatArray,
+                         gt: FloatArray, *, tol: float = 1e-9) -> NDArray[np.bool_]:
+    """Rows of a linearized distance that can never be its maximum on a box.
+
+    Row ``i`` of distance ``r`` is ``g_i . x - gt[r, i]``. It is dropped when some
+    row ``j`` exceeds it by more than ``tol`` at every point of the column box
+    ``[x_lo[r], x_hi[r]]`` (interval arithmetic on ``(g_j - g_i) . x``); strict
+    domination is acyclic, so every point keeps a maximizing row and
+    ``max_i`` -- hence the optimal ``d`` -- is unchanged.
+
+    Args:
+        x_lo, x_hi: column bounds per distance, shape ``(K, w)``.
+        g_row: row coefficients, shape ``(n_dir, w)``.
+        gt: row constants, shape ``(K, n_dir)``.
+        tol: strictness margin.
+
+    Returns:
+        Boolean mask ``(K, n_dir)``, True where the row can be dropped.
+    """
+    k, nd = gt.shape
+    out = np.zeros((k, nd), dtype=bool)
+    fin = np.isfinite(x_lo).all(axis=1) & np.isfinite(x_hi).all(axis=1)
+    if not fin.any():
+        return out
+    w_ij = (g_row[None, :, :] - g_row[:, None, :]).reshape(nd * nd, -1)  # [i, j] = g_j - g_i
+    # min over the box of w . x = w+ . lo + w- . hi (two matrix products)
+    m = x_lo[fin] @ np.maximum(w_ij, 0.0).T + x_hi[fin] @ np.minimum(w_ij, 0.0).T
+    g = gt[fin]
+    m = m.reshape(-1, nd, nd) - (g[:, None, :] - g[:, :, None])
+    out[fin] = np.any(m > tol, axis=2)
+    return out
 
 
 def _add_distance_rows(milp: Milp, p: IntArray, g_row: FloatArray, gt: FloatArray, k: int,
-                       cost: ArrayLike) -> IntArray:
+                       cost: ArrayLike, prune: bool = True) -> IntArray:
     """Rows ``g_row . x[p[r]] - d_r <= gt`` for every ``r < k`` and direction."""
     nd, w = g_row.shape
+    gt2 = np.broadcast_to(gt, (k, nd))
     idx = np.repeat(p, nd, axis=0)  # (k*nd, w)
     cof = np.tile(g_row, (k, 1))
-    ub = np.broadcast_to(gt, (k, nd)).reshape(-1)
+    ub = gt2.reshape(-1)
     lo, hi = milp.expr_bounds(idx, cof, -ub)
-    d_lb = np.maximum(lo.reshape(k, nd).max(axis=1), 0.0)
-    d_ub = np.maximum(hi.reshape(k, nd).max(axis=1), d_lb)
+    if prune:
+        x_lo, x_hi = milp.bounds(p)
+        keep = ~dominated_directions(x_lo, x_hi, g_row, gt2)
+    else:
+        keep = np.ones((k, nd), dtype=bool)
+    lo2 = np.where(keep, lo.reshape(k, nd), -np.inf)
+    hi2 = np.where(keep, hi.reshape(k, nd), -np.inf)
+    d_lb = np.maximum(lo2.max(axis=1), 0.0)
+    d_ub = np.maximum(hi2.max(axis=1), d_lb)
     d = milp.add_vars(k, lb=d_lb, ub=d_ub, cost=cost)
-    idx_d = np.concatenate([idx, np.repeat(d, nd)[:, None]], axis=1)
-    cof_d = np.concatenate([cof, np.full((k * nd, 1), -1.0)], axis=1)
-    milp.add_rows(idx_d, cof_d, ub=ub)
+    flat = keep.reshape(-1)
+    n_rows = int(flat.sum())
+    idx_d = np.concatenate([idx[flat], np.repeat(d, nd)[flat][:, None]], axis=1)
+    cof_d = np.concatenate([cof[flat], np.full((n_rows, 1), -1.0)], axis=1)
+    milp.add_rows(idx_d, cof_d, ub=ub[flat])
     return d
 
 
 def add_point_distances(
-    milp: Milp, pos: ArrayLike, points: ArrayLike, *, n_d: int, cost: ArrayLike = 0.0
+    milp: Milp, pos: ArrayLike, points: ArrayLike, *, n_d: int, cost: ArrayLike = 0.0,
+    prune: bool = True,
 ) -> IntArray:
     """Distances from one trajectory to several fixed points in one call.
 
@@ -181,6 +229,7 @@ def add_point_distances(
         points: fixed points [m], shape ``(C, dim)``.
         n_d: hyperplanes per plane.
         cost: objective coefficient(s) broadcast to ``(C, K)``.
+        prune: see :func:`add_distance`.
 
     Returns:
         Distance columns of shape ``(C, K)`` (same bounds as :func:`add_distance`).
@@ -192,7 +241,7 @@ def add_point_distances(
     g = directions(dim, n_d)
     gt = np.repeat(pts @ g.T, k, axis=0)  # (C*K, nd)
     cst = np.broadcast_to(np.asarray(cost, dtype=float), (c, k)).reshape(-1)
-    return _add_distance_rows(milp, np.tile(p, (c, 1)), g, gt, c * k, cst).reshape(c, k)
+    return _add_distance_rows(milp, np.tile(p, (c, 1)), g, gt, c * k, cst, prune).reshape(c, k)
 
 
 def work_area_rows(

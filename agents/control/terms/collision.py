@@ -23,7 +23,9 @@ worst direction (1.08 d_col in 2D, 1.22 d_col in 3D for ``n_d = 8``).
 Pruning by interval bounds of ``g.r`` over the vehicles' reachable boxes (no
 change of the feasible set): a pair-step where some direction is separated for
 every reachable state needs no binaries; directions that cannot reach
-``d_col`` get no binary (their ``b_gamma`` would be 1). A pair-step where no
+``d_col`` get no binary (their ``b_gamma`` would be 1), nor do directions that
+another direction beats everywhere in the boxes
+(:func:`~agents.control.distance.dominated_directions`). A pair-step where no
 direction can reach ``d_col`` (a collision the model cannot avoid) is skipped
 in hard mode -- adding it would only make the step infeasible -- and costs its
 constant penalty in soft mode. Constraints apply to steps ``1..N`` (step 0 is
@@ -40,7 +42,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.control.distance import directions
+from agents.control.distance import directions, dominated_directions
 from agents.control.problem import SubsystemProblem
 
 logger = logging.getLogger(__name__)
@@ -94,6 +96,7 @@ def add_collision_avoidance(
     n_d: int | None = None,
     pairs: Sequence[tuple[int, int]] | None = None,
     steps: Sequence[int] | None = None,
+    prune: bool = True,
 ) -> PairSeparation:
     """Keep every vehicle pair at least ``d_col_m`` apart at each predicted step.
 
@@ -105,6 +108,9 @@ def add_collision_avoidance(
         n_d: hyperplanes per plane (default ``problem.n_d``).
         pairs: vehicle pairs (default all).
         steps: horizon steps (default ``1..N``).
+        prune: give no binary to a direction that another direction beats at
+            every point of the reachable boxes (it can only certify when that
+            one does too); the feasible positions are unchanged.
 
     Returns:
         The :class:`PairSeparation` binaries.
@@ -134,6 +140,12 @@ def add_collision_avoidance(
     hi = hi.reshape(p, k, ng)
     safe = np.any(lo >= d_col_m, axis=2)
     possible = (hi >= d_col_m) & ~safe[:, :, None]
+    if prune:
+        # a direction beaten by another everywhere in the boxes certifies nothing more
+        g_row = cof4[0, 0]
+        x_lo, x_hi = milp.bounds(idx4[:, :, 0, :].reshape(p * k, w))
+        dom = dominated_directions(x_lo, x_hi, g_row, np.zeros((p * k, ng)))
+        possible &= ~dom.reshape(p, k, ng)
     unavoidable = ~safe & ~np.any(possible, axis=2)
     if np.any(unavoidable):
         logger.debug("collision: %d pair-steps cannot reach d_col", int(unavoidable.sum()))

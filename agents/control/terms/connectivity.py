@@ -28,7 +28,7 @@ from typing import Literal
 
 import numpy as np
 
-from agents.control.distance import directions, lower_factor
+from agents.control.distance import directions, dominated_directions, lower_factor
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.collision import PairSeparation, pair_difference
 
@@ -110,7 +110,11 @@ def add_connectivity(
             hi_pk = hi.max(axis=2)
             s = milp.add_vars(n_s, lb=0.0, ub=np.maximum(hi_pk[active] - radius, 0.0))
             b[active] = s
-            sel = (active[:, :, None] & need).reshape(-1)
+            sel3 = active[:, :, None] & need
+            # only the maximum direction matters for s: drop directions beaten everywhere
+            x_lo, x_hi = milp.bounds(idx4[:, :, 0, :].reshape(p * k, w))
+            dom = dominated_directions(x_lo, x_hi, cof4[0, 0], np.zeros((p * k, ng)))
+            sel = (sel3 & ~dom.reshape(p, k, ng)).reshape(-1)
             s_rep = np.broadcast_to(b[:, :, None], (p, k, ng)).reshape(-1)[sel]
             # g.r - s <= radius
             milp.add_rows(np.concatenate([idx[sel], s_rep[:, None]], axis=1),

@@ -14,6 +14,7 @@ from agents.control.distance import (
     add_point_distances,
     conservative_radius,
     directions,
+    dominated_directions,
     in_work_area,
     linear_distance,
     lower_factor,
@@ -142,3 +143,37 @@ def test_point_distances_match_single_calls() -> None:
     assert r.x is not None
     want = linear_distance(pv[None, :, :] - pts[:, None, :], n_d=8)
     np.testing.assert_allclose(r.x[d], want, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    center=st.lists(st.floats(-60, 60), min_size=3, max_size=3),
+    width=st.lists(st.floats(0, 30), min_size=3, max_size=3),
+    seed=st.integers(0, 2**16),
+    dim=st.sampled_from([2, 3]),
+)
+def test_pruned_rows_keep_the_maximum(center: list[float], width: list[float], seed: int,
+                                      dim: int) -> None:
+    g = directions(dim, 8)
+    lo = np.asarray(center[:dim]) - np.asarray(width[:dim])
+    hi = np.asarray(center[:dim]) + np.asarray(width[:dim])
+    target = np.array([3.0, -2.0, 1.0])[:dim]
+    gt = (g @ target)[None, :]
+    drop = dominated_directions(lo[None], hi[None], g, gt)[0]
+    assert not drop.all()
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(lo, hi, (200, dim))
+    full = np.max(pts @ g.T - gt, axis=1)
+    kept = np.max(pts @ g[~drop].T - gt[:, ~drop], axis=1)
+    np.testing.assert_allclose(kept, full, atol=1e-9)
+
+
+def test_pruning_far_target_keeps_few_rows_and_same_optimum() -> None:
+    for prune, expect_fewer in ((True, True), (False, False)):
+        m = Milp()
+        p = m.add_vars((1, 3), lb=[100.0, 40.0, 0.0], ub=[110.0, 50.0, 5.0])
+        d = add_distance(m, p, np.zeros(3), n_d=8, cost=1.0, prune=prune)
+        assert (m.num_rows < directions(3, 8).shape[0]) == expect_fewer
+        r = m.solve(time_limit_s=5.0)
+        assert r.x is not None
+        assert r.x[d[0]] == pytest.approx(float(linear_distance(r.x[p[0]], n_d=8)))
