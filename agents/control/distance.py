@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from itertools import combinations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -90,7 +91,7 @@ def lower_factor(dim: int, n_d: int) -> float:
 
     ``d_lin(r) <= 1`` describes the polytope ``{r : g_i . r <= 1}``; the worst
     direction is its vertex farthest from the origin, so the factor is
-    ``1 / max_vertex |v|`` (exact, via the half-space intersection). 2D gives
+    ``1 / max_vertex |v|`` (exact vertex enumeration). 2D gives
     ``cos(pi/n_d)``; 3D with (2.33): 0.5774 (n_d=4), 0.7746 (6), 0.8165 (8, at
     ``(1,1,1)/sqrt 3``: ``sqrt(2/3)``), 0.7887 (12), 0.8165 (16) -- not
     monotone in ``n_d`` and never better than ``sqrt(2/3)``, because the space
@@ -100,12 +101,16 @@ def lower_factor(dim: int, n_d: int) -> float:
         return lower_factor_2d(n_d)
     if dim != 3:
         raise ValueError(f"dim must be 2 or 3, got {dim}")
-    from scipy.spatial import HalfspaceIntersection
-
+    # Vertices: every triple of planes g_i.r = 1 with an invertible system whose
+    # solution satisfies all other rows (plain numpy; no qhull import at run time).
     g = directions(3, n_d)
-    hs = np.hstack([g, -np.ones((g.shape[0], 1))])
-    verts = HalfspaceIntersection(hs, np.zeros(3)).intersections
-    return float(1.0 / np.linalg.norm(verts, axis=1).max())
+    tri = np.array(list(combinations(range(g.shape[0]), 3)), dtype=np.int64)
+    mats = g[tri]  # (T, 3, 3)
+    det = np.linalg.det(mats)
+    ok = np.abs(det) > 1e-9
+    verts = np.linalg.solve(mats[ok], np.ones((int(ok.sum()), 3, 1)))[..., 0]
+    feasible = np.all(verts @ g.T <= 1.0 + 1e-9, axis=1)
+    return float(1.0 / np.linalg.norm(verts[feasible], axis=1).max())
 
 
 def conservative_radius(radius_m: float, *, dim: int, n_d: int) -> float:

@@ -177,3 +177,13 @@ def test_pruning_far_target_keeps_few_rows_and_same_optimum() -> None:
         r = m.solve(time_limit_s=5.0)
         assert r.x is not None
         assert r.x[d[0]] == pytest.approx(float(linear_distance(r.x[p[0]], n_d=8)))
+
+
+@pytest.mark.parametrize("n_d", [4, 6, 8, 12, 16])
+def test_3d_factor_matches_qhull(n_d: int) -> None:
+    from scipy.spatial import HalfspaceIntersection
+
+    g = directions(3, n_d)
+    verts = HalfspaceIntersection(np.hstack([g, -np.ones((g.shape[0], 1))]),
+                                  np.zeros(3)).intersections
+    assert lower_factor(3, n_d) == pytest.approx(1.0 / np.linalg.norm(verts, axis=1).max())
