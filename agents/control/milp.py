@@ -377,6 +377,8 @@ class Milp:
         Returns:
             Indices of the rows added.
         """
+        if when not in (0, 1):
+            raise ValueError("when must be 0 or 1")
         i, c = _as_rows(idx, coefs)
         r = i.shape[0]
         k = _vec(const, r, "const")
@@ -388,8 +390,6 @@ class Milp:
         i, c, k, d, big = i[need], c[need], k[need], d[need], big[need]
         # when=1: c.x + M delta <= M - k ; when=0: c.x - M delta <= -k
         sign = 1.0 if when == 1 else -1.0
-        if when not in (0, 1):
-            raise ValueError("when must be 0 or 1")
         ii = np.concatenate([i, d[:, None]], axis=1)
         cc = np.concatenate([c, (sign * big)[:, None]], axis=1)
         ub = (big - k) if when == 1 else -k
@@ -411,6 +411,8 @@ class Milp:
         ``h >= eps + (m - eps)(1 - delta)``, with ``m = min h`` over the box.
         Rows whose ``m >= eps`` (always true) are skipped.
         """
+        if when not in (0, 1):
+            raise ValueError("when must be 0 or 1")
         i, c = _as_rows(idx, coefs)
         r = i.shape[0]
         k = _vec(const, r, "const")
@@ -420,8 +422,6 @@ class Milp:
         if not np.any(need):
             return np.empty(0, dtype=np.int64)
         i, c, k, d, m = i[need], c[need], k[need], d[need], m[need]
-        if when not in (0, 1):
-            raise ValueError("when must be 0 or 1")
         ii = np.concatenate([i, d[:, None]], axis=1)
         if when == 1:
             # c.x + k - (m - eps) delta >= eps
