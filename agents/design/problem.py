@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agents.design.criteria import E_POWER, check_criterion, criterion_casadi, log_det
+from agents.design.guess import candidates, terminal_rows, violations
 from agents.design.information import (
     SCALE_FLOORS,
     default_scale,
@@ -86,6 +87,8 @@ class DesignSettings:
         hessian: "exact" or "limited-memory" (L-BFGS) Hessian in IPOPT.
         n_starts: NLP solves from the best distinct candidate guesses (>= 1);
             the best result is returned.
+        n_candidates: random candidate trajectories per vehicle scored for the
+            initial guess (besides ~30 structured ones; module agents.design.guess).
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
     """
 
@@ -105,7 +108,10 @@ class DesignSettings:
     max_wall_time_s: float = 10.0
     hessian: Literal["exact", "limited-memory"] = "exact"
     n_starts: int = 1
+    n_candidates: int = 1000
     e_power: int = E_POWER
+    jit: bool = False
+    ipopt_extra: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         check_criterion(self.criterion)
@@ -224,7 +230,13 @@ def _spec_template(kind: str) -> VehicleSpec:
 
 
 def _n_model_params(kind: str) -> int:
-    return 1 if kind == "fixed_wing" else 0
+    """Per-vehicle parameters after x0: [speed (fixed-wing)] + terminal c's."""
+    return 2 if kind == "fixed_wing" else 3
+
+
+def _model_param_values(spec: VehicleSpec, dt: float) -> NDArray[np.float64]:
+    cs = [c for _, _, c in terminal_rows(spec, dt)]
+    return np.concatenate([spec.model_params(), np.array(cs)])
 
 
 def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: PuffConstants,
@@ -254,10 +266,10 @@ def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: Puf
         spec = _spec_template(kind)
         x0 = par[offset:offset + 6]
         offset += 6
-        mp = None
-        if _n_model_params(kind):
-            mp = par[offset:offset + _n_model_params(kind)]
-            offset += _n_model_params(kind)
+        n_dyn = spec.model_params().size
+        mp = par[offset:offset + n_dyn] if n_dyn else None
+        term_c = par[offset + n_dyn:offset + _n_model_params(kind)]
+        offset += _n_model_params(kind)
         u = ca.SX.sym("u", spec.n_u, n_steps)
         x = ca.SX.sym("x", 6, n_steps)
         w_parts += [ca.vec(u), ca.vec(x)]
@@ -273,6 +285,9 @@ def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: Puf
             c, dc = puff(theta, point)
             sigma = ca.sqrt((c / alpha) ** 2 + floor**2)
             rows.append((dc.T * scale) / sigma)
+        # terminal braking condition lo <= p + c v <= hi (guess.terminal_rows)
+        for j, (ip, iv, _c) in enumerate(terminal_rows(spec, 1.0)):
+            g_parts.append(x[ip, n_steps - 1] + term_c[j] * x[iv, n_steps - 1])
     r = ca.horzcat(*rows)  # 6 x n_points
     m_ext = m_past + ca.mtimes(r, r.T) + eta * ca.SX.eye(N_THETA)
     objective = criterion_casadi(m_ext, criterion, e_power=settings.e_power)
@@ -290,19 +305,35 @@ def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: Puf
         "hessian_approximation": settings.hessian,
         "mu_strategy": "adaptive",
     }
-    solver = ca.nlpsol(
-        "design", "ipopt", {"x": w, "p": par, "f": objective, "g": g},
-        {"print_time": False, "record_time": True, "error_on_fail": False,
-         "ipopt": ipopt_opts},
-    )
+    ipopt_opts.update(dict(settings.ipopt_extra))
+    opts: dict[str, Any] = {"print_time": False, "record_time": True, "error_on_fail": False,
+                            "ipopt": ipopt_opts}
+    if settings.jit:
+        opts.update({"jit": True, "compiler": "shell",
+                     "jit_options": {"flags": ["-O1"], "verbose": False}})
+    solver = ca.nlpsol("design", "ipopt", {"x": w, "p": par, "f": objective, "g": g}, opts)
     return _Nlp(solver=solver, kinds=kinds, n_steps=n_steps, n_params=n_params,
                 var_slices=var_slices, n_w_vars=n_w_vars, n_g=int(g.numel()))
+
+
+def _g_bounds(vs: list[VehicleDesignInput], settings: DesignSettings
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Bounds of g: dynamics rows = 0, terminal rows within the box."""
+    lo, hi = settings.position_bounds()
+    lbg, ubg = [], []
+    for v in vs:
+        lbg.append(np.zeros(6 * settings.n_steps))
+        ubg.append(np.zeros(6 * settings.n_steps))
+        rows = terminal_rows(v.spec, settings.dt_m_s)
+        lbg.append(np.array([lo[ip] for ip, _, _ in rows]))
+        ubg.append(np.array([hi[ip] for ip, _, _ in rows]))
+    return np.concatenate(lbg), np.concatenate(ubg)
 
 
 def _get_nlp(kinds: tuple[str, ...], settings: DesignSettings, consts: PuffConstants) -> _Nlp:
     solver_opts = (settings.max_iter, settings.tol, settings.acceptable_tol,
                    settings.acceptable_iter, settings.max_wall_time_s, settings.hessian,
-                   settings.e_power)
+                   settings.e_power, settings.jit, settings.ipopt_extra)
     key = (kinds, settings.n_steps, settings.criterion, consts, solver_opts)
     nlp = _CACHE.get(key)
     if nlp is None:
@@ -384,106 +415,20 @@ def _validate_past(points: ArrayLike | None, values: ArrayLike | None
 # candidate trajectories (initial guesses and fallbacks)
 
 
-def _puff_centre(theta: NDArray[np.float64], consts: PuffConstants, t: float
-                 ) -> NDArray[np.float64]:
-    age = max(t - theta[5], 0.0)
-    return np.array([theta[2] + consts.wind_m_s[0] * age, theta[3] + consts.wind_m_s[1] * age])
-
-
-def _quad_rollout(spec: QuadrotorSpec, x0: NDArray[np.float64], goal: NDArray[np.float64],
-                  n_steps: int, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Go-to-goal guess: per axis a braking-aware desired velocity, Euler model."""
-    x = x0.copy()
-    us = np.zeros((n_steps, 3))
-    xs = np.zeros((n_steps + 1, 6))
-    xs[0] = x
-    vmax, umax = spec.v_max_m_s, spec.u_max_m_s2
-    for k in range(n_steps):
-        # position after this step is fixed by the current velocity; plan the velocity
-        # for the next one so that the goal is approached without overshoot
-        p_next = x[0:3] + dt * x[3:6]
-        err = goal - p_next
-        v_des = np.sign(err) * np.minimum.reduce([np.full(3, vmax), np.abs(err) / dt,
-                                                   np.sqrt(2.0 * umax * np.abs(err))])
-        u = np.clip((v_des - x[3:6]) / dt, -umax, umax)
-        us[k] = u
-        x = spec.euler_step(x, u, dt)
-        xs[k + 1] = x
-    return xs, us
-
-
-def _fw_rollout(spec: FixedWingSpec, x0: NDArray[np.float64], u_cmd: NDArray[np.float64],
-                z_goal: float, n_steps: int, dt: float
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Constant turn-acceleration guess, climb toward ``z_goal``, limits respected."""
-    x = x0.copy()
-    us = np.zeros((n_steps, 2))
-    xs = np.zeros((n_steps + 1, 6))
-    xs[0] = x
-    for k in range(n_steps):
-        uw = u_cmd[1]
-        if abs(x[5] + dt * uw) > spec.omega_max_rad_s:
-            uw = (math.copysign(spec.omega_max_rad_s, x[5] + dt * uw) - x[5]) / dt
-        z_next = x[2] + dt * x[4]
-        vz_des = np.clip((z_goal - z_next) / dt, -spec.vz_max_m_s, spec.vz_max_m_s)
-        uz = float(np.clip((vz_des - x[4]) / dt, -spec.uz_max_m_s2, spec.uz_max_m_s2))
-        u = np.array([uz, np.clip(uw, -spec.uomega_max_rad_s2, spec.uomega_max_rad_s2)])
-        us[k] = u
-        x = spec.euler_step(x, u, dt)
-        xs[k + 1] = x
-    return xs, us
-
-
 def _violation(spec: VehicleSpec, xs: NDArray[np.float64], us: NDArray[np.float64],
                settings: DesignSettings) -> float:
-    """Largest bound violation of states x^1..x^N and inputs [m, m/s, ...]."""
+    """Largest bound violation of one trajectory's states x^1..x^N and inputs."""
     lo, hi = settings.position_bounds()
-    vlo, vhi = spec.velocity_bounds()
-    ulo, uhi = spec.input_bounds()
-    s = xs[1:]
-    viol = [np.max(lo - s[:, 0:3]), np.max(s[:, 0:3] - hi),
-            np.max(np.where(np.isfinite(vlo), vlo - s[:, 3:6], -np.inf)),
-            np.max(np.where(np.isfinite(vhi), s[:, 3:6] - vhi, -np.inf)),
-            np.max(ulo - us), np.max(us - uhi)]
-    return float(max(0.0, *viol))
-
-
-def _candidates(v: VehicleDesignInput, theta: NDArray[np.float64], consts: PuffConstants,
-                settings: DesignSettings, t_start: float
-                ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    n, dt = settings.n_steps, settings.dt_m_s
-    lo, hi = settings.position_bounds()
-    x0 = v.state
-    out = []
-    if isinstance(v.spec, QuadrotorSpec):
-        t_mid = t_start + 0.5 * n * dt
-        centre = _puff_centre(theta, consts, t_mid)
-        radius = math.sqrt(4.0 * theta[1] * max(t_mid - theta[5], 1.0))
-        goals = [np.array([centre[0], centre[1], lo[2]])]
-        for ang in np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False):
-            off = radius * np.array([math.cos(ang), math.sin(ang)])
-            goals.append(np.array([centre[0] + off[0], centre[1] + off[1], lo[2]]))
-        reach = n * dt * v.spec.v_max_m_s
-        for ang in np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False):
-            goals.append(x0[0:3] + reach * np.array([math.cos(ang), math.sin(ang), 0.0]))
-        goals.append(np.array([x0[0], x0[1], lo[2]]))
-        for g in goals:
-            g = np.clip(g, lo, hi)
-            out.append(_quad_rollout(v.spec, x0, g, n, dt))
-    else:
-        spec = v.spec
-        for uw in (-1.0, -0.5, 0.0, 0.5, 1.0):
-            for zg in (lo[2], x0[2]):
-                out.append(_fw_rollout(spec, x0, np.array([0.0, uw * spec.uomega_max_rad_s2]),
-                                       float(zg), n, dt))
-    return out
+    return float(violations(spec, xs[None], us[None], lo, hi, settings.dt_m_s)[0])
 
 
 def _shifted_guess(v: VehicleDesignInput, prev_states: NDArray[np.float64],
                    prev_controls: NDArray[np.float64], settings: DesignSettings
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """Previous design shifted to start at the state closest to the new x^0."""
-    if prev_states.shape[1] != 6 or prev_controls.shape[1] != v.spec.n_u:
+    """Previous design shifted to start at its state closest to the new x^0,
+    padded with zero inputs, re-simulated from the new x^0."""
+    if prev_states.ndim != 2 or prev_states.shape[1] != 6 or prev_controls.ndim != 2 \
+            or prev_controls.shape[1] != v.spec.n_u:
         return None
     d = np.linalg.norm(prev_states[:, 0:3] - v.state[0:3], axis=1)
     s = int(np.argmin(d))
@@ -496,19 +441,6 @@ def _shifted_guess(v: VehicleDesignInput, prev_states: NDArray[np.float64],
     ulo, uhi = v.spec.input_bounds()
     us = np.clip(us, ulo, uhi)
     return simulate_euler(v.spec, v.state, us, settings.dt_m_s), us
-
-
-def _score(theta: NDArray[np.float64], m_base: NDArray[np.float64],
-           positions: NDArray[np.float64], times: NDArray[np.float64], consts: PuffConstants,
-           sensor: SensorModel, scale: NDArray[np.float64], criterion: str
-           ) -> NDArray[np.float64]:
-    """Criterion for K candidate trajectories (K, N, 3) added to ``m_base``."""
-    k, n = positions.shape[0], positions.shape[1]
-    pts = np.concatenate([positions, np.broadcast_to(times[None, :, None], (k, n, 1))], axis=2)
-    r = weighted_sensitivities(theta, pts.reshape(-1, 4), consts, sensor, scale=scale)
-    r = r.reshape(k, n, N_THETA)
-    mats = m_base[None] + np.einsum("kni,knj->kij", r, r)
-    return _criterion_batch(mats, criterion)
 
 
 def _criterion_batch(mats: NDArray[np.float64], criterion: str) -> NDArray[np.float64]:
@@ -574,55 +506,64 @@ def design_waypoints(
     m_base = m_past + settings.eta * np.eye(N_THETA)
     times: NDArray[np.float64] = np.asarray(t_start_s + dt * np.arange(1, n + 1), dtype=float)
 
-    # --- candidate guesses per vehicle, scored greedily -------------------------
-    cands: list[list[tuple[NDArray[np.float64], NDArray[np.float64]]]] = []
-    feas: list[NDArray[np.bool_]] = []
+    # --- candidate guesses per vehicle, combined greedily ------------------------
+    plo, phi = settings.position_bounds()
+    cand_x: list[NDArray[np.float64]] = []
+    cand_u: list[NDArray[np.float64]] = []
+    cand_info: list[NDArray[np.float64]] = []
+    cand_pen: list[NDArray[np.float64]] = []
     for i, v in enumerate(vs):
-        cs = _candidates(v, theta, consts, settings, t_start_s)
+        xs, us = candidates(v.spec, v.state, theta, consts, t_start_s=t_start_s, n_steps=n,
+                            dt=dt, lo=plo, hi=phi, n_random=settings.n_candidates)
         if warm_start is not None:
-            sg = _shifted_guess(v, np.asarray(warm_start.states[i]),
-                                np.asarray(warm_start.controls[i]), settings)
+            sg = _shifted_guess(v, np.asarray(warm_start.states[i], dtype=float),
+                                np.asarray(warm_start.controls[i], dtype=float), settings)
             if sg is not None:
-                cs.append(sg)
-        cands.append(cs)
-        feas.append(np.array([_violation(v.spec, xs, us, settings) <= _FEAS_TOL
-                              for xs, us in cs]))
+                xs = np.concatenate([xs, sg[0][None]])
+                us = np.concatenate([us, sg[1][None]])
+        k = xs.shape[0]
+        pts = np.concatenate([xs[:, 1:, 0:3], np.broadcast_to(times[None, :, None], (k, n, 1))],
+                             axis=2)
+        r = weighted_sensitivities(theta, pts.reshape(-1, 4), consts, sensor, scale=scale)
+        r = r.reshape(k, n, N_THETA)
+        cand_x.append(xs)
+        cand_u.append(us)
+        cand_info.append(np.einsum("kni,knj->kij", r, r))
+        # infeasible guesses are used only if no feasible one exists
+        cand_pen.append(np.where(violations(v.spec, xs, us, plo, phi, dt) <= _FEAS_TOL, 0.0, 1e6))
 
-    def greedy(first_choice: int | None) -> list[int]:
+    def best_for(i: int, m_others: NDArray[np.float64]) -> NDArray[np.int64]:
+        sc = _criterion_batch(m_others[None] + cand_info[i], settings.criterion) + cand_pen[i]
+        return np.argsort(sc, kind="stable")
+
+    def combine(first: int | None) -> list[int]:
         chosen: list[int] = []
         m_acc = m_base.copy()
-        for i, cs in enumerate(cands):
-            pos = np.stack([xs[1:, 0:3] for xs, _ in cs])
-            if i == 0 and first_choice is not None:
-                j = first_choice
-            else:
-                sc = _score(theta, m_acc, pos, times, consts, sensor, scale, settings.criterion)
-                sc = np.where(feas[i], sc, sc + 1e6)  # prefer feasible guesses
-                j = int(np.argmin(sc))
+        for i in range(len(vs)):
+            j = first if (i == 0 and first is not None) else int(best_for(i, m_acc)[0])
             chosen.append(j)
-            r = weighted_sensitivities(
-                theta, np.column_stack([pos[j], times]), consts, sensor, scale=scale)
-            m_acc = m_acc + r.T @ r
+            m_acc = m_acc + cand_info[i][j]
+        if len(vs) > 1:  # one pass of coordinate descent over the vehicles
+            for i in range(len(vs)):
+                m_oth = m_base + sum(cand_info[l][chosen[l]] for l in range(len(vs)) if l != i)
+                chosen[i] = int(best_for(i, m_oth)[0])
         return chosen
 
-    starts = [greedy(None)]
+    starts = [combine(None)]
     if settings.n_starts > 1:
-        pos0 = np.stack([xs[1:, 0:3] for xs, _ in cands[0]])
-        sc0 = _score(theta, m_base, pos0, times, consts, sensor, scale, settings.criterion)
-        sc0 = np.where(feas[0], sc0, sc0 + 1e6)
-        for j in np.argsort(sc0):
+        for j in best_for(0, m_base):
             if len(starts) >= settings.n_starts:
                 break
-            combo = greedy(int(j))
+            combo = combine(int(j))
             if combo not in starts:
                 starts.append(combo)
+    feas = [pen == 0.0 for pen in cand_pen]
 
     # --- NLP ----------------------------------------------------------------------
     kinds = tuple(v.spec.kind for v in vs)
     nlp = _get_nlp(kinds, settings, consts)
     lbw = np.empty(nlp.n_w_vars)
     ubw = np.empty(nlp.n_w_vars)
-    plo, phi = settings.position_bounds()
     pvals = [theta, scale, m_past.reshape(-1, order="F"),
              np.array([settings.eta, t_start_s, dt, sensor.alpha, sensor.sigma_floor_kg_m3, 0.0])]
     for v, (cu, cx) in zip(vs, nlp.var_slices):
@@ -632,8 +573,9 @@ def design_waypoints(
         ubw[cu] = np.tile(uhi, n)
         lbw[cx] = np.tile(np.concatenate([plo, vlo]), n)
         ubw[cx] = np.tile(np.concatenate([phi, vhi]), n)
-        pvals += [v.state, v.spec.model_params()]
+        pvals += [v.state, _model_param_values(v.spec, dt)]
     pvec = np.concatenate(pvals)
+    lbg, ubg = _g_bounds(vs, settings)
 
     converged: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
     iterates: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
@@ -642,10 +584,10 @@ def design_waypoints(
     for combo in starts:
         w0 = np.empty(nlp.n_w_vars)
         for i, (cu, cx) in enumerate(nlp.var_slices):
-            xs, us = cands[i][combo[i]]
+            xs, us = cand_x[i][combo[i]], cand_u[i][combo[i]]
             w0[cu] = us.reshape(-1)  # column-major vec of (n_u x N) == row-major (N x n_u)
             w0[cx] = xs[1:].reshape(-1)
-        sol = nlp.solver(x0=w0, p=pvec, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+        sol = nlp.solver(x0=w0, p=pvec, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
         st = nlp.solver.stats()
         status = str(st.get("return_status", "unknown"))
         statuses.append(status)
@@ -679,8 +621,8 @@ def design_waypoints(
         pool = list(iterates)
         for combo in starts:
             if all(bool(feas[i][combo[i]]) for i in range(len(vs))):
-                xs_list = [cands[i][combo[i]][0] for i in range(len(vs))]
-                us_list = [cands[i][combo[i]][1] for i in range(len(vs))]
+                xs_list = [cand_x[i][combo[i]] for i in range(len(vs))]
+                us_list = [cand_u[i][combo[i]] for i in range(len(vs))]
                 pool.append((_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
                                        settings.criterion), xs_list, us_list))
         if pool:
@@ -688,8 +630,8 @@ def design_waypoints(
             what = "a feasible iterate/initial guess"
         else:
             combo = starts[0]
-            xs_list = [cands[i][combo[i]][0] for i in range(len(vs))]
-            us_list = [cands[i][combo[i]][1] for i in range(len(vs))]
+            xs_list = [cand_x[i][combo[i]] for i in range(len(vs))]
+            us_list = [cand_u[i][combo[i]] for i in range(len(vs))]
             best = (_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
                               settings.criterion), xs_list, us_list)
             what = "the initial guess, which VIOLATES bounds"

@@ -12,6 +12,8 @@ import platform
 from typing import Any
 
 SECTIONS: dict[str, tuple[str, str]] = {}
+SECTIONS["design"] = ("skyplume.bench.design", "run")
+SECTIONS["mpc"] = ("skyplume.bench.mpc", "run")
 
 
 def timing_stats(samples_s: list[float]) -> dict[str, float]:
