@@ -1,0 +1,410 @@
+"""Hybridized fixed-wing model for the MILP MPC (thesis 2.29-2.31, 4.9-4.12).
+
+The airplane model (2.27) has state ``(x, y, z, phi, vz, omega)`` and input
+``(uz, uomega)``; its only nonlinearity ``(cos phi, sin phi)`` is replaced by the
+continuous PWA fit of :mod:`agents.control.hybridization` (8 partitions). That
+gives the PWA system (2.31) with one affine model per partition ``S_i``, Euler
+or exact discretization (the thesis prints both).
+
+In the MILP (sec. 4.6.1), per prediction step ``k``:
+
+* wrap binaries ``dphi1 = 1 <=> phi >= pi`` and ``dphi2 = 1 <=> phi < -pi``
+  (4.12) and the wrapped heading ``phi~ = phi - 2 pi dphi1 + 2 pi dphi2``;
+* partition binaries ``delta_i = 1 => phi~ in S_i`` with ``sum_i delta_i = 1``
+  (4.9, 4.10; the partitions tile ``[-pi, pi]`` so the reverse direction of 4.9
+  follows, up to ties at shared breakpoints);
+* the update (4.11) ``x+ = sum_i delta_i (A_i x + B_i u + a_i)``. Only the x/y
+  rows depend on ``i``, and there they are ``s m^i q + s c^i dt`` with the
+  linear expression ``q = dt phi~ (+ dt^2/2 omega + dt^3/6 uomega, exact)``, so
+  the products ``p_i = delta_i q`` are modelled once with (2.18) and shared by
+  the x and y rows.
+
+The heading state itself is not wrapped inside the horizon (it is continuous);
+the plant wraps it between steps. One wrap suffices while the heading stays in
+``[-3 pi, 3 pi)``, i.e. ``N dt omega_max < 2 pi`` (checked).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from agents.control.dynamics import VehicleVars
+from agents.control.hybridization import OPTIMAL_8, PwaHeading
+from agents.control.milp import Milp
+from agents.vehicles.models import FixedWingSpec
+
+__all__ = [
+    "Discretization",
+    "FixedWing",
+    "pwa_matrices",
+    "wrap_heading",
+    "step_pwa",
+    "step_nonlinear",
+    "simulate_pwa",
+    "simulate_nonlinear",
+    "add_fixed_wing",
+]
+
+Discretization = Literal["exact", "euler"]
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_heading(phi_rad: ArrayLike) -> FloatArray:
+    """Wrap headings to ``[-pi, pi)`` [rad]."""
+    return np.asarray((np.asarray(phi_rad, dtype=float) + math.pi) % _TWO_PI - math.pi)
+
+
+def pwa_matrices(
+    spec: FixedWingSpec,
+    dt_s: float,
+    *,
+    discretization: Discretization = "exact",
+    heading: PwaHeading = OPTIMAL_8,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The discrete PWA system (2.31): ``x+ = A[i] x + B[i] u + a[i]`` if ``phi in S_i``.
+
+    Args:
+        spec: fixed-wing limits and speed.
+        dt_s: step [s].
+        discretization: ``"exact"`` (zero-order hold of 2.30) or ``"euler"``.
+        heading: the PWA fit of (sin, cos) (default: the optimum of 2.8).
+
+    Returns:
+        ``A (n, 6, 6)``, ``B (n, 6, 2)``, ``a (n, 6)`` for the ``n`` partitions.
+    """
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
+    if discretization not in ("exact", "euler"):
+        raise ValueError(f"discretization must be 'exact' or 'euler', got {discretization!r}")
+    m_sin, c_sin, m_cos, c_cos = heading.slopes_offsets()
+    n = heading.n_partitions
+    s = spec.speed_m_s
+    a_mat = np.tile(np.eye(6), (n, 1, 1))
+    b_mat = np.zeros((n, 6, 2))
+    off = np.zeros((n, 6))
+    a_mat[:, 0, 3] = dt_s * s * m_cos
+    a_mat[:, 1, 3] = dt_s * s * m_sin
+    a_mat[:, 2, 4] = dt_s
+    a_mat[:, 3, 5] = dt_s
+    b_mat[:, 4, 0] = dt_s
+    b_mat[:, 5, 1] = dt_s
+    off[:, 0] = dt_s * s * c_cos
+    off[:, 1] = dt_s * s * c_sin
+    if discretization == "exact":
+        a_mat[:, 0, 5] = dt_s**2 / 2 * s * m_cos
+        a_mat[:, 1, 5] = dt_s**2 / 2 * s * m_sin
+        b_mat[:, 0, 1] = dt_s**3 / 6 * s * m_cos
+        b_mat[:, 1, 1] = dt_s**3 / 6 * s * m_sin
+        b_mat[:, 2, 0] = dt_s**2 / 2
+        b_mat[:, 3, 1] = dt_s**2 / 2
+    return a_mat, b_mat, off
+
+
+def step_pwa(
+    spec: FixedWingSpec,
+    x: ArrayLike,
+    u: ArrayLike,
+    dt_s: float,
+    *,
+    discretization: Discretization = "exact",
+    heading: PwaHeading = OPTIMAL_8,
+) -> FloatArray:
+    """One step of the PWA model (2.31); the heading is wrapped before and after."""
+    xv = np.array(x, dtype=float).reshape(6)
+    uv = np.asarray(u, dtype=float).reshape(2)
+    xv[3] = float(wrap_heading(xv[3]))
+    a_mat, b_mat, off = pwa_matrices(spec, dt_s, discretization=discretization, heading=heading)
+    i = int(heading.partition_of(xv[3]))
+    nxt = a_mat[i] @ xv + b_mat[i] @ uv + off[i]
+    nxt[3] = float(wrap_heading(nxt[3]))
+    return nxt
+
+
+def step_nonlinear(
+    spec: FixedWingSpec, x: ArrayLike, u: ArrayLike, dt_s: float, *, substeps: int = 32
+) -> FloatArray:
+    """One zero-order-hold step of the smooth model (2.27), RK4 with ``substeps``.
+
+    The heading is integrated exactly (it is a polynomial in time); only the
+    x/y quadrature uses RK4. The result's heading is wrapped to ``[-pi, pi)``.
+    """
+    xv = np.asarray(x, dtype=float).reshape(6)
+    uz, uw = np.asarray(u, dtype=float).reshape(2)
+    s = spec.speed_m_s
+    phi0, w0 = xv[3], xv[5]
+    h = dt_s / substeps
+    px, py = xv[0], xv[1]
+    for j in range(substeps):
+        t = j * h
+        p = [phi0 + w0 * tt + 0.5 * uw * tt * tt for tt in (t, t + h / 2, t + h)]
+        # RK4 on a right-hand side that depends on time only = Simpson's rule.
+        px += h / 6 * s * (math.cos(p[0]) + 4 * math.cos(p[1]) + math.cos(p[2]))
+        py += h / 6 * s * (math.sin(p[0]) + 4 * math.sin(p[1]) + math.sin(p[2]))
+    return np.array([
+        px,
+        py,
+        xv[2] + xv[4] * dt_s + 0.5 * uz * dt_s**2,
+        float(wrap_heading(phi0 + w0 * dt_s + 0.5 * uw * dt_s**2)),
+        xv[4] + uz * dt_s,
+        w0 + uw * dt_s,
+    ])
+
+
+def simulate_pwa(spec: FixedWingSpec, x0: ArrayLike, controls: ArrayLike, dt_s: float, *,
+                 discretization: Discretization = "exact",
+                 heading: PwaHeading = OPTIMAL_8) -> FloatArray:
+    """Roll the PWA model forward; returns states ``(N + 1, 6)``."""
+    u = np.asarray(controls, dtype=float).reshape(-1, 2)
+    xs = np.empty((u.shape[0] + 1, 6))
+    xs[0] = np.asarray(x0, dtype=float).reshape(6)
+    for k in range(u.shape[0]):
+        xs[k + 1] = step_pwa(spec, xs[k], u[k], dt_s, discretization=discretization,
+                             heading=heading)
+    return xs
+
+
+def simulate_nonlinear(spec: FixedWingSpec, x0: ArrayLike, controls: ArrayLike,
+                       dt_s: float) -> FloatArray:
+    """Roll the smooth model (2.27) forward; returns states ``(N + 1, 6)``."""
+    u = np.asarray(controls, dtype=float).reshape(-1, 2)
+    xs = np.empty((u.shape[0] + 1, 6))
+    xs[0] = np.asarray(x0, dtype=float).reshape(6)
+    for k in range(u.shape[0]):
+        xs[k + 1] = step_nonlinear(spec, xs[k], u[k], dt_s)
+    return xs
+
+
+def _step_bound(spec: FixedWingSpec, dt_s: float, heading: PwaHeading,
+                discretization: Discretization) -> tuple[float, float]:
+    """Bounds on one step's |dx|, |dy| under the PWA model and the limits."""
+    m_sin, _, m_cos, _ = heading.slopes_offsets()
+    s = spec.speed_m_s
+    extra = 0.0
+    if discretization == "exact":
+        extra = dt_s**2 / 2 * spec.omega_max_rad_s + dt_s**3 / 6 * spec.uomega_max_rad_s2
+    # On S_i the fit is a chord, so |fit| <= max |knot value| inside S_i; the
+    # exact terms may extrapolate the chord by |m| * extra.
+    zc_max = float(np.max(np.abs(heading.cos_values)))
+    zs_max = float(np.max(np.abs(heading.sin_values)))
+    bx = s * (dt_s * zc_max + float(np.max(np.abs(m_cos))) * extra)
+    by = s * (dt_s * zs_max + float(np.max(np.abs(m_sin))) * extra)
+    return bx, by
+
+
+def add_fixed_wing(
+    milp: Milp,
+    *,
+    spec: FixedWingSpec,
+    horizon: int,
+    dt_s: float,
+    x0: ArrayLike,
+    discretization: Discretization = "exact",
+    heading: PwaHeading = OPTIMAL_8,
+    pos_lb: ArrayLike | None = None,
+    pos_ub: ArrayLike | None = None,
+    name: str = "fw",
+) -> VehicleVars:
+    """Add one fixed-wing vehicle's PWA dynamics (2.31, 4.9-4.12) to ``milp``.
+
+    Args:
+        milp: the model to extend.
+        spec: limits (|vz|, |omega|, |uz|, |uomega|) and speed.
+        horizon: prediction horizon ``N`` (steps).
+        dt_s: step [s].
+        x0: initial state ``(x, y, z, phi, vz, omega)``; ``phi`` is wrapped to
+            ``[-pi, pi)`` first; rates outside their limits are clipped.
+        discretization: ``"exact"`` or ``"euler"`` (2.31).
+        heading: the PWA fit (default: the optimum of 2.8).
+        pos_lb, pos_ub: optional domain box [m], shape ``(3,)``, for steps
+            ``k >= 1`` (an axis whose reachable interval misses the box keeps
+            the reachable bounds, so the model stays feasible).
+        name: prefix for the column names kept in ``milp.names``.
+
+    Returns:
+        The vehicle's columns: ``pos (N+1, 3)``, ``vel = None`` (no Cartesian
+        velocity state), ``ctrl = effort = (uz, uomega) (N, 2)`` and in
+        ``extra``: ``state (N+1, 6)``, ``heading (N+1,)`` (unwrapped) [rad],
+        ``rates (N+1, 2)`` = ``(vz, omega)``, ``delta (N, n)`` partition
+        binaries (4.9), ``wrap (N, 2)`` binaries (4.12), ``products (N, n)``
+        (``-1`` where a partition is unreachable).
+
+    Raises:
+        ValueError: for a horizon too long for a single heading wrap.
+    """
+    n_steps = int(horizon)
+    if n_steps < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
+    xi = np.array(x0, dtype=float).reshape(6)
+    if not np.all(np.isfinite(xi)):
+        raise ValueError("x0 must be finite")
+    xi[3] = float(wrap_heading(xi[3]))
+    xi[4] = float(np.clip(xi[4], -spec.vz_max_m_s, spec.vz_max_m_s))
+    xi[5] = float(np.clip(xi[5], -spec.omega_max_rad_s, spec.omega_max_rad_s))
+    turn = n_steps * dt_s * spec.omega_max_rad_s
+    if turn >= 2 * math.pi:
+        raise ValueError("horizon * dt * omega_max >= 2 pi: one heading wrap is not enough")
+    n_part = heading.n_partitions
+    bp = np.asarray(heading.breakpoints_rad, dtype=float)
+    m_sin, c_sin, m_cos, c_cos = heading.slopes_offsets()
+    s = spec.speed_m_s
+
+    k = np.arange(n_steps + 1, dtype=float)
+    bx, by = _step_bound(spec, dt_s, heading, discretization)
+    lb = np.empty((n_steps + 1, 6))
+    ub = np.empty((n_steps + 1, 6))
+    lb[:, 0], ub[:, 0] = xi[0] - k * bx, xi[0] + k * bx
+    lb[:, 1], ub[:, 1] = xi[1] - k * by, xi[1] + k * by
+    lb[:, 2] = xi[2] - k * dt_s * spec.vz_max_m_s
+    ub[:, 2] = xi[2] + k * dt_s * spec.vz_max_m_s
+    if pos_lb is not None or pos_ub is not None:
+        dlo = np.broadcast_to(np.asarray(-np.inf if pos_lb is None else pos_lb, float), (3,))
+        dhi = np.broadcast_to(np.asarray(np.inf if pos_ub is None else pos_ub, float), (3,))
+        lo = np.maximum(lb[1:, :3], dlo)
+        hi = np.minimum(ub[1:, :3], dhi)
+        ok = lo <= hi
+        lb[1:, :3] = np.where(ok, lo, lb[1:, :3])
+        ub[1:, :3] = np.where(ok, hi, ub[1:, :3])
+    lb[:, 3] = xi[3] - k * dt_s * spec.omega_max_rad_s
+    ub[:, 3] = xi[3] + k * dt_s * spec.omega_max_rad_s
+    lb[:, 4], ub[:, 4] = -spec.vz_max_m_s, spec.vz_max_m_s
+    lb[:, 5], ub[:, 5] = -spec.omega_max_rad_s, spec.omega_max_rad_s
+    lb[0], ub[0] = xi, xi
+    state = milp.add_vars((n_steps + 1, 6), lb=lb, ub=ub, name=f"{name}.state")
+    u_hi = np.array([spec.uz_max_m_s2, spec.uomega_max_rad_s2])
+    inputs = milp.add_vars((n_steps, 2), lb=-u_hi, ub=u_hi, name=f"{name}.u")
+
+    phi = state[:-1, 3]
+    # Wrap binaries (4.12); a wrap is impossible when the heading box excludes it.
+    w_ub = np.stack([ub[:-1, 3] >= math.pi, lb[:-1, 3] < -math.pi], axis=1).astype(float)
+    wrap = milp.add_vars((n_steps, 2), binary=True, ub=w_ub, name=f"{name}.wrap")
+    need1 = w_ub[:, 0] > 0
+    if np.any(need1):  # dphi1 = 1 <=> pi - phi <= 0
+        milp.add_equivalence(wrap[need1, 0], phi[need1, None], -1.0, const=math.pi)
+    need2 = w_ub[:, 1] > 0
+    if np.any(need2):  # dphi2 = 1 <=> phi + pi + eps <= 0  (phi < -pi)
+        milp.add_equivalence(wrap[need2, 1], phi[need2, None], 1.0, const=math.pi + 1e-6)
+    # phi~ = phi - 2 pi dphi1 + 2 pi dphi2 as (idx, coefs)
+    wr_idx = np.stack([phi, wrap[:, 0], wrap[:, 1]], axis=1)
+    wr_coef = np.array([1.0, -_TWO_PI, _TWO_PI])
+
+    # Partition binaries (4.9, 4.10). A partition the wrapped heading cannot
+    # reach in the step's box is fixed to 0.
+    # The wrapped heading lies in [max(lb, -pi), min(ub, pi)], plus [-pi, ub - 2 pi]
+    # if it can wrap down and [lb + 2 pi, pi] if it can wrap up.
+    lo_h, hi_h = lb[:-1, 3, None], ub[:-1, 3, None]
+    seg_lo, seg_hi = bp[None, :-1], bp[None, 1:]
+    reach = (seg_hi >= np.maximum(lo_h, -math.pi)) & (seg_lo <= np.minimum(hi_h, math.pi))
+    reach |= (w_ub[:, 0, None] > 0) & (seg_lo <= hi_h - _TWO_PI)
+    reach |= (w_ub[:, 1, None] > 0) & (seg_hi >= lo_h + _TWO_PI)
+    delta = milp.add_vars((n_steps, n_part), binary=True, ub=reach.astype(float),
+                          name=f"{name}.delta")
+    milp.add_rows(delta, 1.0, lb=1.0, ub=1.0)
+    rows_k, rows_i = np.nonzero(reach)
+    # delta_i = 1 => phi~ - phi_u^i <= 0  and  phi_l^i - phi~ <= 0
+    milp.add_implication(delta[rows_k, rows_i], wr_idx[rows_k], wr_coef, const=-bp[rows_i + 1])
+    milp.add_implication(delta[rows_k, rows_i], wr_idx[rows_k], -wr_coef, const=bp[rows_i])
+
+    # q = dt phi~ (+ dt^2/2 omega + dt^3/6 uomega for the exact discretization)
+    if discretization == "exact":
+        q_idx = np.concatenate([wr_idx, state[:-1, 5, None], inputs[:, 1, None]], axis=1)
+        q_coef = np.r_[dt_s * wr_coef, dt_s**2 / 2, dt_s**3 / 6]
+    elif discretization == "euler":
+        q_idx = wr_idx
+        q_coef = dt_s * wr_coef
+    else:
+        raise ValueError(f"discretization must be 'exact' or 'euler', got {discretization!r}")
+    products = np.zeros((n_steps, n_part), dtype=np.int64) - 1
+    for i in range(n_part):
+        ks = np.nonzero(reach[:, i])[0]
+        if ks.size:
+            products[ks, i] = milp.add_product(delta[ks, i], q_idx[ks], q_coef)
+
+    # Dynamics (4.11): x/y rows through the products, the rest is linear.
+    for axis, m_ax, c_ax in ((0, m_cos, c_cos), (1, m_sin, c_sin)):
+        for kk in range(n_steps):
+            parts = np.nonzero(reach[kk])[0]
+            row_idx = np.r_[state[kk + 1, axis], state[kk, axis], products[kk, parts],
+                            delta[kk, parts]]
+            row_coef = np.r_[1.0, -1.0, -s * m_ax[parts], -s * dt_s * c_ax[parts]]
+            milp.add_rows(row_idx, row_coef, lb=0.0, ub=0.0)
+    ones = np.ones(n_steps)
+    if discretization == "exact":
+        h2 = dt_s**2 / 2
+        # z+ = z + dt vz + dt^2/2 uz ; phi+ = phi + dt omega + dt^2/2 uomega
+        for pos_i, rate_i, u_i in ((2, 4, 0), (3, 5, 1)):
+            milp.add_rows(
+                np.stack([state[1:, pos_i], state[:-1, pos_i], state[:-1, rate_i],
+                          inputs[:, u_i]], axis=1),
+                np.array([1.0, -1.0, -dt_s, -h2]), lb=0.0 * ones, ub=0.0 * ones)
+    else:
+        for pos_i, rate_i in ((2, 4), (3, 5)):
+            milp.add_rows(
+                np.stack([state[1:, pos_i], state[:-1, pos_i], state[:-1, rate_i]], axis=1),
+                np.array([1.0, -1.0, -dt_s]), lb=0.0 * ones, ub=0.0 * ones)
+    for rate_i, u_i in ((4, 0), (5, 1)):
+        milp.add_rows(np.stack([state[1:, rate_i], state[:-1, rate_i], inputs[:, u_i]], axis=1),
+                      np.array([1.0, -1.0, -dt_s]), lb=0.0 * ones, ub=0.0 * ones)
+    return VehicleVars(
+        kind="fixed_wing",
+        pos=state[:, 0:3],
+        vel=None,
+        ctrl=inputs,
+        effort=inputs,
+        extra={
+            "state": state,
+            "heading": state[:, 3],
+            "rates": state[:, 4:6],
+            "delta": delta,
+            "wrap": wrap,
+            "products": products,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class FixedWing:
+    """Fixed-wing :class:`~agents.control.dynamics.VehicleModel` (PWA 2.31, 3D).
+
+    State ``x0 = (x, y, z, phi, vz, omega)`` [m, m, m, rad, m/s, rad/s]; input
+    ``(uz, uomega)`` [m/s^2, rad/s^2].
+
+    Attributes:
+        spec: limits and forward speed (Table 3.1 defaults).
+        discretization: ``"exact"`` or ``"euler"`` (2.31).
+        heading: PWA fit of (sin, cos) (default: the optimum of 2.8;
+            ``hybridization.TABLE_2_1`` for the thesis' printed table).
+        kind: vehicle kind label.
+    """
+
+    spec: FixedWingSpec = field(default_factory=FixedWingSpec)
+    discretization: Discretization = "exact"
+    heading: PwaHeading = OPTIMAL_8
+    kind: str = "fixed_wing"
+
+    @property
+    def dim(self) -> int:
+        """Spatial dimension (always 3)."""
+        return 3
+
+    def step(self, x: ArrayLike, u: ArrayLike, dt_s: float) -> FloatArray:
+        """One step of the PWA model (numpy), heading wrapped."""
+        return step_pwa(self.spec, x, u, dt_s, discretization=self.discretization,
+                        heading=self.heading)
+
+    def add_to(self, milp: Milp, *, horizon: int, dt_s: float, x0: ArrayLike,
+               pos_lb: ArrayLike | None = None,
+               pos_ub: ArrayLike | None = None) -> VehicleVars:
+        """See :func:`add_fixed_wing`."""
+        return add_fixed_wing(milp, spec=self.spec, horizon=horizon, dt_s=dt_s, x0=x0,
+                              discretization=self.discretization, heading=self.heading,
+                              pos_lb=pos_lb, pos_ub=pos_ub, name=self.kind)

@@ -1,0 +1,158 @@
+"""Fixed-wing PWA model (2.31) with partition selection (4.9-4.11) and heading wrap (4.12)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from agents.control.dynamics import VehicleModel
+from agents.control.fixed_wing import (
+    FixedWing,
+    add_fixed_wing,
+    pwa_matrices,
+    simulate_nonlinear,
+    simulate_pwa,
+    wrap_heading,
+)
+from agents.control.hybridization import OPTIMAL_8, TABLE_2_1
+from agents.control.milp import Milp
+from agents.vehicles.models import FixedWingSpec
+
+SPEC = FixedWingSpec()  # Table 3.1: 18 m/s, 2 m/s, 9 deg/s, 0.16 m/s^2, 0.3 deg/s^2
+
+
+def _turn_inputs(n: int, sign: float = 1.0) -> np.ndarray:
+    u = np.zeros((n, 2))
+    u[: n // 2, 1] = sign * SPEC.uomega_max_rad_s2
+    u[: n // 2, 0] = 0.1
+    return u
+
+
+def test_exact_matrices_equal_zero_order_hold_of_2_30() -> None:
+    dt = 0.7
+    a_d, b_d, off_d = pwa_matrices(SPEC, dt, discretization="exact")
+    m_sin, c_sin, m_cos, c_cos = OPTIMAL_8.slopes_offsets()
+    s = SPEC.speed_m_s
+    for i in range(8):
+        ac = np.zeros((6, 6))
+        ac[0, 3], ac[1, 3], ac[2, 4], ac[3, 5] = s * m_cos[i], s * m_sin[i], 1.0, 1.0
+        bc = np.zeros((6, 2))
+        bc[4, 0], bc[5, 1] = 1.0, 1.0
+        aff = np.array([s * c_cos[i], s * c_sin[i], 0, 0, 0, 0])
+        big = np.zeros((9, 9))
+        big[:6, :6], big[:6, 6:8], big[:6, 8] = ac, bc, aff
+        e = expm(big * dt)
+        np.testing.assert_allclose(a_d[i], e[:6, :6], atol=1e-12)
+        np.testing.assert_allclose(b_d[i], e[:6, 6:8], atol=1e-12)
+        np.testing.assert_allclose(off_d[i], e[:6, 8], atol=1e-12)
+
+
+@pytest.mark.parametrize("phi0", [0.4, 3.0, -2.9])
+def test_pwa_open_loop_close_to_nonlinear_for_a_turn(phi0: float) -> None:
+    x0 = np.array([0.0, 0.0, 50.0, phi0, 0.0, 0.0])
+    u = _turn_inputs(30)
+    nl = simulate_nonlinear(SPEC, x0, u, 1.0)
+    ex = simulate_pwa(SPEC, x0, u, 1.0, discretization="exact")
+    eu = simulate_pwa(SPEC, x0, u, 1.0, discretization="euler")
+    turned = abs(wrap_heading(nl[-1, 3] - phi0))
+    assert turned > math.radians(60)  # a real turn
+    err_ex = np.hypot(*(ex[:, :2] - nl[:, :2]).T).max()
+    err_eu = np.hypot(*(eu[:, :2] - nl[:, :2]).T).max()
+    # 30 s at 18 m/s = 540 m flown; the 8-piece fit is within 5 % in speed.
+    assert err_ex < 8.0
+    assert err_eu < 40.0  # Euler lags the heading by one step
+    np.testing.assert_allclose(ex[:, 2], nl[:, 2], atol=1e-9)  # altitude is exact
+    np.testing.assert_allclose(wrap_heading(ex[:, 3] - nl[:, 3]), 0.0, atol=1e-9)
+
+
+def test_nonlinear_step_straight_and_circle() -> None:
+    x = simulate_nonlinear(SPEC, [0, 0, 0, 0.0, 0, 0], np.zeros((10, 2)), 1.0)
+    np.testing.assert_allclose(x[-1, :2], [180.0, 0.0], atol=1e-9)
+    w = SPEC.omega_max_rad_s
+    n = int(round(2 * math.pi / w))  # one full circle at 9 deg/s = 40 s
+    x = simulate_nonlinear(SPEC, [0, 0, 0, 0.0, 0, w], np.zeros((n, 2)), 1.0)
+    np.testing.assert_allclose(x[-1, :2], [0.0, 0.0], atol=1e-6)
+
+
+def _solve_turn(phi0: float, sign: float, disc: str, n: int = 10):
+    m = Milp()
+    x0 = [10.0, -5.0, 30.0, phi0, 0.0, sign * 0.1]
+    v = add_fixed_wing(m, spec=SPEC, horizon=n, dt_s=1.0, x0=x0, discretization=disc)
+    m.add_cost(v.extra["heading"][-1:], [-sign])  # turn as hard as possible
+    res = m.solve(time_limit_s=10.0)
+    assert res.status == "optimal", res.message
+    assert res.x is not None
+    return m, v, res.x, x0
+
+
+@pytest.mark.parametrize("disc", ["exact", "euler"])
+@pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0), (0.3, 1.0)])
+def test_milp_prediction_equals_pwa_simulation(disc: str, phi0: float, sign: float) -> None:
+    m, v, x, x0 = _solve_turn(phi0, sign, disc)
+    assert m.max_violation(x) < 1e-6
+    states = x[v.extra["state"]]
+    sim = simulate_pwa(SPEC, x0, x[v.ctrl], 1.0, discretization=disc)  # type: ignore[arg-type]
+    np.testing.assert_allclose(states[:, [0, 1, 2, 4, 5]], sim[:, [0, 1, 2, 4, 5]], atol=1e-6)
+    np.testing.assert_allclose(wrap_heading(states[:, 3] - sim[:, 3]), 0.0, atol=1e-7)
+
+
+@pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0)])
+def test_heading_wrap_across_pi(phi0: float, sign: float) -> None:
+    _, v, x, _ = _solve_turn(phi0, sign, "exact")
+    phi = x[v.extra["heading"]][:-1]
+    w = np.round(x[v.extra["wrap"]])
+    # the unwrapped heading leaves [-pi, pi] and the wrap binaries follow (4.12)
+    assert np.any(np.abs(phi) > math.pi)
+    np.testing.assert_array_equal(w[:, 0], (phi >= math.pi).astype(float))
+    np.testing.assert_array_equal(w[:, 1], (phi < -math.pi).astype(float))
+    wrapped = phi - 2 * math.pi * w[:, 0] + 2 * math.pi * w[:, 1]
+    assert np.all(wrapped >= -math.pi - 1e-9)
+    assert np.all(wrapped <= math.pi + 1e-9)
+
+
+@pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0), (0.3, 1.0)])
+def test_partition_selection_picks_the_partition_of_the_heading(phi0: float, sign: float) -> None:
+    _, v, x, _ = _solve_turn(phi0, sign, "exact")
+    delta = np.round(x[v.extra["delta"]])
+    np.testing.assert_array_equal(delta.sum(axis=1), 1.0)  # (4.10)
+    phi = x[v.extra["heading"]][:-1]
+    chosen = np.argmax(delta, axis=1)
+    bp = np.asarray(OPTIMAL_8.breakpoints_rad)
+    wrapped = wrap_heading(phi)
+    on_edge = np.min(np.abs(wrapped[:, None] - bp[None, :]), axis=1) < 1e-6
+    expect = OPTIMAL_8.partition_of(wrapped)
+    np.testing.assert_array_equal(chosen[~on_edge], expect[~on_edge])
+
+
+def test_model_size_and_protocol() -> None:
+    model = FixedWing(spec=SPEC)
+    assert isinstance(model, VehicleModel)
+    m = Milp()
+    vv = model.add_to(m, horizon=3, dt_s=1.0, x0=[0, 0, 10, 0.5, 0, 0])
+    assert vv.kind == "fixed_wing"
+    assert vv.pos.shape == (4, 3)
+    assert vv.ctrl.shape == (3, 2)
+    assert vv.vel is None
+    assert m.num_integer == 3 * (8 + 2)
+    lb, ub = m.bounds(vv.pos[0])
+    np.testing.assert_array_equal(lb, [0, 0, 10])
+    np.testing.assert_array_equal(ub, [0, 0, 10])
+    # A heading far from +-pi cannot wrap within 3 steps: wrap binaries fixed to 0.
+    wlb, wub = m.bounds(vv.extra["wrap"])
+    assert np.all(wub == 0)
+
+
+def test_thesis_table_can_be_used() -> None:
+    model = FixedWing(spec=SPEC, heading=TABLE_2_1)
+    x = np.array([0, 0, 10, 1.0, 0, 0.05])
+    y = model.step(x, [0, 0], 1.0)
+    assert abs(y[0] - 18 * math.cos(1.0)) < 1.5
+    assert abs(y[1] - 18 * math.sin(1.0)) < 1.5
+
+
+def test_too_long_horizon_rejected() -> None:
+    with pytest.raises(ValueError, match="wrap"):
+        add_fixed_wing(Milp(), spec=SPEC, horizon=50, dt_s=1.0, x0=[0, 0, 0, 0, 0, 0])
