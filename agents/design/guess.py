@@ -47,7 +47,8 @@ def braking_coefficient(v_max: float, u_max: float, dt: float) -> float:
     return float(braking_distance(v_max, dt * u_max, dt) / v_max)
 
 
-def _safe_speed(dist: NDArray[np.float64], a: float, dt: float) -> NDArray[np.float64]:
+def _safe_speed(dist: NDArray[np.float64], a: float | NDArray[np.float64], dt: float
+                ) -> NDArray[np.float64]:
     """Largest speed toward a wall at distance ``dist`` from the NEXT position from
     which the Euler model can still stop before the wall (inverse of
     :func:`braking_distance`; the set it defines is invariant under braking)."""

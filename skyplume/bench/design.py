@@ -60,7 +60,7 @@ CASES: dict[str, dict[str, Any]] = {
     "nw_8": {"n_vehicles": 1, "n_w": 8, "thesis_s": 1.166},
 }
 
-REFERENCE_SETTINGS = {"n_starts": 8, "tol": 1e-10, "acceptable_tol": 1e-10,
+REFERENCE_SETTINGS: dict[str, Any] = {"n_starts": 8, "tol": 1e-10, "acceptable_tol": 1e-10,
                       "acceptable_iter": 15, "n_candidates": 2000, "max_iter": 1000}
 
 
