@@ -100,6 +100,8 @@ class MpcSettings:
         min_solve_s: HiGHS gets at least this long even if building was slow [s].
         reserve_s: part of the budget kept back for handing the model to HiGHS,
             its overshoot of the time limit and reading the solution [s].
+        lp_time_limit_s: limit of each of the heuristic's LPs [s] (they are
+            small; the limit only guards against pathological cases).
         threads: HiGHS threads.
         domain_lb_m, domain_ub_m: optional domain box [m] for predicted positions.
     """
@@ -127,6 +129,7 @@ class MpcSettings:
     mip_rel_gap: float = 1e-3
     min_solve_s: float = 0.005
     reserve_s: float = 0.012
+    lp_time_limit_s: float = 0.05
     threads: int = 1
     domain_lb_m: tuple[float, float, float] | None = None
     domain_ub_m: tuple[float, float, float] | None = None
@@ -628,7 +631,8 @@ class MpcController:
                                      visits, follow, cp_pos, radius_m=cpv.radius_m,
                                      horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
                                      domain=(st.domain_lb_m, st.domain_ub_m),
-                                     threads=st.threads, separations=rows,
+                                     threads=st.threads, time_limit_s=st.lp_time_limit_s,
+                                     separations=rows,
                                      d_col_m=st.d_col_m)
             if trajs is None or sep is None or not sep.b_dir.size or st.collision == "soft":
                 break
@@ -668,8 +672,7 @@ class MpcController:
         # trajectories come from LPs with the same bounds; clip round-off only
         vals_f = np.clip(vals_f, lb, ub)
         x = solve_fixed_lp(prob.milp, cols, vals_f, integer_cols=integ,
-                           time_limit_s=max(st.time_limit_s, st.min_solve_s),
-                           threads=st.threads)
+                           time_limit_s=st.lp_time_limit_s, threads=st.threads)
         return x, positions
 
     def _shifted_visits(self, team: Sequence[VehicleView], cpv: CheckpointVars
@@ -724,9 +727,7 @@ class MpcController:
         lb, ub = milp.bounds(cols)
         vals = np.clip(vals, lb, ub)
         return solve_fixed_lp(milp, cols, vals, integer_cols=integ,
-                              time_limit_s=max(st.time_limit_s - (self._clock() - t0),
-                                               st.min_solve_s),
-                              threads=st.threads)
+                              time_limit_s=st.lp_time_limit_s, threads=st.threads)
 
     # --------------------------------------------------------------- results
     def _command(self, own: VehicleView, team: Sequence[VehicleView], prob: SubsystemProblem,
@@ -853,7 +854,7 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      n_d: int,
                      domain: tuple[tuple[float, float, float] | None,
                                    tuple[float, float, float] | None],
-                     threads: int,
+                     threads: int, time_limit_s: float = 0.05,
                      separations: Sequence[tuple[int, int, int, FloatArray]] = (),
                      d_col_m: float = 0.0) -> list[dict[str, FloatArray]] | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
@@ -890,7 +891,7 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
         out_vars.append(vv)
     for i, j, k, gv in separations:
         m.add_row(np.r_[out_vars[i].pos[k], out_vars[j].pos[k]], np.r_[gv, -gv], lb=d_col_m)
-    res = m.solve(time_limit_s=0.05, threads=threads)
+    res = m.solve(time_limit_s=time_limit_s, threads=threads)
     if res.status != "optimal" or res.x is None:
         return None
     x = res.x

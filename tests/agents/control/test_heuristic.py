@@ -1,0 +1,81 @@
+"""Primal heuristic of the patrol MILP: reachability, exact penalty terms, assignment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.control.dynamics import reachable_bounds
+from agents.control.heuristic import (
+    UNREACHABLE,
+    checkpoint_cost,
+    earliest_arrivals,
+    penalty_rollout,
+    penalty_scale,
+    plan_visits,
+    visit_options,
+)
+
+
+def _boxes(starts):
+    lo, hi = [], []
+    for p in starts:
+        pl, ph, _, _ = reachable_bounds(np.r_[p, 0, 0, 0], horizon=10, dt_s=1.0,
+                                        v_max=np.full(3, 8.0), u_max=np.full(3, 3.0))
+        lo.append(pl)
+        hi.append(ph)
+    return np.stack(lo), np.stack(hi)
+
+
+def test_earliest_arrival_matches_bang_bang_distance() -> None:
+    lo, hi = _boxes([(0.0, 0.0, 0.0)])
+    # from rest, 3 m/s^2 capped at 8 m/s (exact discretization): 1.5, 6, 13, 21, ... m
+    targets = np.array([[0.0, 0.0, 0.0], [6.0 + 4.0, 0, 0], [13.0 + 4.0, 0, 0], [500.0, 0, 0]])
+    arr = earliest_arrivals(lo, hi, targets, 4.0)
+    np.testing.assert_array_equal(arr[0, :3], [0, 2, 3])
+    assert arr[0, 3] == UNREACHABLE
+
+
+def test_penalty_rollout_and_cost_by_hand() -> None:
+    vis = np.zeros((2, 4), dtype=bool)
+    vis[0, 1] = True  # checkpoint 0 visited at k = 1
+    p = penalty_rollout([5.0, 2.0], [1.0, 2.0], vis)
+    np.testing.assert_allclose(p, [[5, 6, 0, 1], [2, 4, 6, 8]])
+    scale = penalty_scale([5.0, 2.0], [1.0, 2.0])
+    assert scale == 5.0
+    # J3: sum of h = s p = (5 + 0 + 0 + 1) + (2 + 4 + 6 + 8) = 26 over n_C p_max^0 = 10
+    # J4: N / p_max^0 * max p = 3 / 5 * 8
+    cost = checkpoint_cost(p, vis, q3=1.0, q4=1.0, p_scale=scale)
+    assert cost == pytest.approx(26 / 10 + 3 / 5 * 8)
+    assert penalty_scale([0.0, 0.0], [0.5, 2.0]) == 2.0
+
+
+def test_single_vehicle_prefers_high_penalty_checkpoint() -> None:
+    lo, hi = _boxes([(0.0, 0.0, 0.0)])
+    targets = np.array([[15.0, 0, 0], [-15.0, 0, 0]])
+    arr = earliest_arrivals(lo, hi, targets, 4.0)
+    assert arr[0, 0] == arr[0, 1]
+    plan = plan_visits(arr, [1.0, 30.0], np.ones(2), horizon=10, q3=2000, q4=2000)
+    assert plan.visits[0][0][0] == 1
+
+
+def test_two_vehicles_split_the_checkpoints() -> None:
+    lo, hi = _boxes([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    targets = np.array([[20.0, 0, 0], [-20.0, 0, 0]])
+    arr = earliest_arrivals(lo, hi, targets, 4.0)
+    plan = plan_visits(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000, q4=2000)
+    firsts = {seq[0][0] for seq in plan.visits if seq}
+    assert firsts == {0, 1}
+    # coordinate descent (forced by a tiny combination limit) finds the same split
+    plan2 = plan_visits(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000, q4=2000,
+                        max_combinations=1)
+    assert {seq[0][0] for seq in plan2.visits if seq} == {0, 1}
+
+
+def test_visit_options_second_leg_timing() -> None:
+    arr = np.array([[2, UNREACHABLE]])
+    targets = np.array([[0.0, 0, 0], [16.0, 0, 0]])
+    opts = visit_options(arr, targets, horizon=10, second=True, speed_m_s=np.array([8.0]),
+                         dt_s=1.0)[0]
+    assert () in opts and ((0, 2),) in opts
+    assert ((0, 2), (1, 5)) in opts  # 2 + 1 slack + ceil(16 / 8)

@@ -1,0 +1,148 @@
+"""Decentralized MPC controller: subsystem choice, commands, safe fallbacks."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from agents.control.mpc import (
+    MpcController,
+    MpcSettings,
+    VehicleView,
+    quadrotor,
+    safe_command,
+    select_subsystem,
+)
+from agents.control.problem import SubsystemProblem
+from agents.control.terms.checkpoints import Checkpoints
+
+CPS = Checkpoints.make([[10, 20, 10], [10, -20, 10], [60, 10, 30]], [20.0, 15.0, 10.0])
+FAST = dict(horizon=5, time_limit_s=2.0, min_solve_s=0.0)
+
+
+def _infeasible(problem: SubsystemProblem) -> None:
+    x = problem.milp.add_var(lb=0.0, ub=1.0)
+    problem.milp.add_row(np.array([x]), np.array([1.0]), lb=2.0)
+
+
+def _broken(problem: SubsystemProblem) -> None:
+    raise RuntimeError("term exploded")
+
+
+def test_select_subsystem_nearest_within_range() -> None:
+    own = quadrotor("a", (0, 0, 0))
+    mates = [quadrotor("far", (2000, 0, 0)), quadrotor("c", (30, 0, 0)),
+             quadrotor("b", (10, 0, 0)), quadrotor("d", (0, 50, 0)),
+             quadrotor("e", (0, 0, 40)), quadrotor("a", (5, 5, 5))]  # a duplicate of self
+    got = select_subsystem(own, mates, comm_range_m=1000.0, max_subsystem=3)
+    assert [v.vehicle_id for v in got] == ["a", "b", "c"]
+    got = select_subsystem(own, mates, comm_range_m=1000.0, max_subsystem=10)
+    assert [v.vehicle_id for v in got] == ["a", "b", "c", "e", "d"]
+    got = select_subsystem(own, mates, comm_range_m=20.0, max_subsystem=10)
+    assert [v.vehicle_id for v in got] == ["a", "b"]
+    assert [v.vehicle_id for v in select_subsystem(own, mates, comm_range_m=1e4,
+                                                    max_subsystem=1)] == ["a"]
+
+
+def test_step_returns_own_first_move_as_velocity_command() -> None:
+    st = MpcSettings(**FAST)
+    own = quadrotor("a", (20, 20, 10), (1.0, 0.0, 0.0))
+    mate = quadrotor("b", (25, 25, 10))
+    cmd = MpcController(st).step(own, [mate], CPS)
+    assert cmd.status in ("optimal", "feasible")
+    assert cmd.subsystem == ("a", "b")
+    assert set(cmd.team_plans_m) == {"a", "b"}
+    np.testing.assert_allclose(cmd.plan_m[0], [20, 20, 10])
+    # sec. 4.4.1: the command is the velocity state after the first step
+    np.testing.assert_allclose(cmd.velocity, [1.0, 0.0, 0.0] + st.dt_s * cmd.control, atol=1e-6)
+    assert np.all(np.abs(cmd.control) <= 3.0 + 1e-9)
+    assert cmd.rows > 0 and cmd.cols > 0 and cmd.binaries > 0
+    # planned visits are Euclidean visits of the planned positions
+    for c, k in cmd.visits:
+        assert np.linalg.norm(cmd.plan_m[k] - CPS.positions_m[c]) <= st.d_check_m
+
+
+@pytest.mark.parametrize("heuristic", [True, False])
+def test_infeasible_model_gives_brake_command(heuristic: bool, caplog) -> None:
+    st = MpcSettings(**FAST, heuristic=heuristic)
+    own = quadrotor("a", (0, 0, 10), (4.0, -2.0, 0.5))
+    ctrl = MpcController(st)
+    with caplog.at_level(logging.WARNING):
+        cmd = ctrl.step(own, [], CPS, extra_terms=[_infeasible])
+    assert cmd.status == "fallback" and cmd.source == "safe"
+    assert cmd.reason.startswith("infeasible")
+    # brake: acceleration opposes the velocity, the speed drops by u_max dt per axis
+    np.testing.assert_allclose(cmd.control, [-3.0, 2.0, -0.5])
+    np.testing.assert_allclose(cmd.velocity, [1.0, 0.0, 0.0])
+    assert any("infeasible" in r.getMessage() for r in caplog.records)
+
+
+def test_zero_time_limit_without_start_gives_fallback() -> None:
+    st = MpcSettings(horizon=10, time_limit_s=0.0, min_solve_s=0.0, reserve_s=0.0,
+                     heuristic=False)
+    own = quadrotor("a", (20, 20, 10), (2.0, 0.0, 0.0))
+    cmd = MpcController(st).step(own, [quadrotor("b", (25, 25, 10))], CPS)
+    assert cmd.status == "fallback"
+    assert cmd.reason.startswith("no_solution")
+    np.testing.assert_allclose(cmd.velocity, [0.0, 0.0, 0.0])
+
+
+def test_build_error_does_not_raise() -> None:
+    cmd = MpcController(MpcSettings(**FAST)).step(quadrotor("a", (0, 0, 0)), [], CPS,
+                                                  extra_terms=[_broken])
+    assert cmd.status == "fallback" and "term exploded" in cmd.reason
+
+
+def test_failed_step_applies_previous_plan_first() -> None:
+    st = MpcSettings(**FAST)
+    ctrl = MpcController(st)
+    own = quadrotor("a", (20, 20, 10))
+    first = ctrl.step(own, [], CPS)
+    assert first.status in ("optimal", "feasible")
+    nxt = quadrotor("a", first.plan_m[1], first.velocity)
+    cmd = ctrl.step(nxt, [], CPS, extra_terms=[_infeasible])
+    assert cmd.source == "previous" and cmd.status == "feasible"
+    assert "infeasible" in cmd.reason
+    np.testing.assert_allclose(cmd.plan_m[0], first.plan_m[1], atol=1e-6)
+
+
+def test_heuristic_start_is_used_when_solver_time_is_short() -> None:
+    # HiGHS gets (almost) no time: the LP-completed heuristic plan is applied
+    st = MpcSettings(horizon=10, time_limit_s=0.0, min_solve_s=0.0, reserve_s=0.0)
+    own = quadrotor("a", (20, 20, 10))
+    cmd = MpcController(st).step(own, [quadrotor("b", (25, 25, 10))], CPS)
+    assert cmd.status == "feasible" and cmd.source in ("heuristic", "mip")
+    assert cmd.visits  # it plans a visit
+
+
+def test_safe_command_fixed_wing_holds_heading() -> None:
+    from agents.control.fixed_wing import FixedWing
+
+    model = FixedWing()
+    x0 = np.array([0.0, 0.0, 50.0, 0.3, 1.0, 0.05])
+    vel, u, plan = safe_command(model, x0, dt_s=1.0, horizon=4)
+    assert plan.shape == (5, 3)
+    assert abs(vel[1]) < abs(x0[5])  # turn rate reduced
+    assert u[1] < 0 and u[0] < 0
+
+
+def test_heterogeneous_subsystem() -> None:
+    from agents.control.fixed_wing import FixedWing
+
+    fw = VehicleView("fw", FixedWing(), np.array([-100.0, 0.0, 30.0, 0.0, 0.0, 0.0]))  # type: ignore[arg-type]
+    st = MpcSettings(horizon=4, time_limit_s=5.0, d_col_m=10.0)
+    cmd = MpcController(st).step(quadrotor("q", (0, 0, 30)), [fw], CPS)
+    assert cmd.subsystem == ("q", "fw")
+    assert cmd.status in ("optimal", "feasible", "fallback")
+    assert cmd.plan_m.shape == (5, 3)
+
+
+def test_settings_from_scenario() -> None:
+    st = MpcSettings.from_scenario({"dt": 0.5, "horizon": 8, "d_check": 4, "weights": {"q1": 3},
+                                    "time_limit": 0.2}, comm_range_m=300.0)
+    assert (st.dt_s, st.horizon, st.d_check_m, st.q1, st.q2, st.time_limit_s,
+            st.comm_range_m) == (0.5, 8, 4, 3.0, 1.0, 0.2, 300.0)
+    with pytest.raises(ValueError):
+        MpcSettings(collision="maybe")  # type: ignore[arg-type]
