@@ -71,7 +71,9 @@ class SequentialSettings:
         design: design NLP options; ``design.dt_m_s`` is the sensing interval
             Delta t_m [s], ``design.n_w`` the waypoints used per design and
             ``design.extra`` the additional ones computed.
-        estimator: estimator options.
+        estimator: estimator options; default: the never-fading proximal prior
+            (``prior_fade_readings=None``) that damps every update towards the
+            previous estimate (see agents.estimation.nllsq and docs/numerics.md).
     """
 
     t_start_s: float = 100.0
@@ -79,7 +81,8 @@ class SequentialSettings:
     min_readings: int = N_THETA
     mode: Mode = "joint"
     design: DesignSettings = field(default_factory=DesignSettings)
-    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    estimator: EstimatorSettings = field(
+        default_factory=lambda: EstimatorSettings(prior_fade_readings=None))
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_start_s):

@@ -17,10 +17,17 @@ Numerics (see docs/numerics.md, section "Estimator"):
   ``t0 <=`` the earliest time with a positive reading minus a margin (a puff
   released later could not have produced it), release position in a box;
 * early data (few readings) is damped by a weak Gaussian prior around the
-  warm start whose weight fades linearly to exactly zero at
-  ``prior_fade_readings`` readings (with 6-9 readings an undamped fit can jump
-  to a Q ten times too large along the nearly unidentifiable Q-K_x-t0 valley);
-  beyond that the estimator is the plain weighted least squares of (3.24);
+  warm start (with 6-9 readings an undamped fit can jump to a Q ten times too
+  large along the nearly unidentifiable Q-K_x-t0-z0 valley). By default its
+  weight fades linearly to exactly zero at ``prior_fade_readings`` readings;
+  beyond that the estimator is the plain weighted least squares of (3.24).
+  With ``prior_fade_readings=None`` it never fades: a proximal (Levenberg-type)
+  damping of each sequential update towards the previous estimate. Its
+  strength (one reading inside the puff adds ~alpha^2 = 1e3 to the normalized
+  information, the prior 1/prior_rel_std^2 = 4) only matters in directions the
+  data do not determine, and repeated updates on the same data converge to the
+  unregularized optimum (it is a fixed point), so it damps without biasing the
+  limit. Algorithm 1 uses this mode (agents.design.sequential);
 * covariance ``M^-1`` with ``M = J^T W^2 J`` (3.29) at theta_hat, inverted on
   the normalized scale with a relative eigenvalue cut-off (pseudo-inverse), so
   a direction without information (``z0`` at ``z0 = 0``, where dC/dz0 = 0)
@@ -63,7 +70,8 @@ class EstimatorSettings:
             start, in units of the normalization scale (0.5 = 50 % of |theta|);
             ``None`` disables the prior.
         prior_fade_readings: number of readings at which the prior's weight has
-            faded (linearly, from full weight at 0 readings) to exactly zero.
+            faded (linearly, from full weight at 0 readings) to exactly zero;
+            ``None``: full weight always (proximal damping of sequential updates).
         max_nfev: limit on residual evaluations of the solver.
         ftol, xtol, gtol: scipy.optimize.least_squares tolerances (relative).
         rcond: relative eigenvalue cut-off of the covariance pseudo-inverse.
@@ -77,7 +85,7 @@ class EstimatorSettings:
     t0_margin_s: float = 0.1
     scale_floors: tuple[float, ...] = SCALE_FLOORS
     prior_rel_std: float | None = 0.5
-    prior_fade_readings: int = 24
+    prior_fade_readings: int | None = 24
     max_nfev: int = 200
     ftol: float = 1e-12
     xtol: float = 1e-12
@@ -103,8 +111,8 @@ class EstimatorSettings:
             raise ValueError("scale_floors must be 6 positive numbers")
         if self.prior_rel_std is not None and not self.prior_rel_std > 0.0:
             raise ValueError("prior_rel_std must be > 0 or None")
-        if self.prior_fade_readings < 0:
-            raise ValueError("prior_fade_readings must be >= 0")
+        if self.prior_fade_readings is not None and self.prior_fade_readings < 0:
+            raise ValueError("prior_fade_readings must be >= 0 or None")
         if self.max_nfev < 1:
             raise ValueError("max_nfev must be >= 1")
         for name in ("ftol", "xtol", "gtol", "rcond"):
@@ -195,6 +203,8 @@ def prior_weight(n_readings: int, settings: EstimatorSettings) -> float:
     """Weight in [0, 1] of the damping prior for ``n_readings`` readings."""
     if settings.prior_rel_std is None or settings.prior_fade_readings == 0:
         return 0.0
+    if settings.prior_fade_readings is None:
+        return 1.0
     return max(0.0, 1.0 - n_readings / settings.prior_fade_readings)
 
 

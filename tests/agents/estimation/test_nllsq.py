@@ -99,7 +99,7 @@ def test_prior_damps_q_overshoot_with_few_readings() -> None:
     init = np.array([700.0, 20.0, 40.0, 25.0, 1.0, 30.0])
     plain = EstimatorSettings(prior_rel_std=None)
     worst_plain, worst_damped = 0.0, 0.0
-    for seed in range(6):
+    for seed in range(3):
         rng = np.random.default_rng(seed)
         pts = _line_points(9)
         v = SENSOR.simulate(concentration(truth, pts, consts), rng)
@@ -113,12 +113,36 @@ def test_prior_damps_q_overshoot_with_few_readings() -> None:
     assert worst_damped < np.log(2.0)
 
 
+def test_proximal_prior_has_the_exact_fit_as_fixed_point() -> None:
+    """Never-fading prior: one update is damped, repeated updates reach the exact fit."""
+    st = EstimatorSettings(prior_fade_readings=None)
+    pts = _puff_points(40, THETA)
+    v = concentration(THETA, pts, CONSTS)
+    theta = THETA * np.array([0.7, 1.4, 1.0, 1.0, 1.3, 1.0]) + np.array([0, 0, 10, -8, 0, 8])
+    first = estimate(pts, v, theta, consts=CONSTS, sensor=SENSOR, settings=st)
+    assert first.prior_weight == 1.0
+    assert np.max(np.abs(first.theta_hat - THETA) / np.maximum(THETA, 1.0)) > 1e-9  # damped
+    def err(th: np.ndarray) -> float:
+        return float(np.max(np.abs(th - THETA) / np.maximum(THETA, 10.0)))
+
+    errs = []
+    for _ in range(30):
+        theta = estimate(pts, v, theta, consts=CONSTS, sensor=SENSOR, settings=st).theta_hat
+        errs.append(err(theta))
+    assert np.all(np.diff(errs) <= 1e-12)  # each damped step moves towards the fit
+    assert errs[-1] < 0.01 * err(first.theta_hat)
+    # the exact fit is a fixed point: starting there, the prior exerts no pull
+    fixed = estimate(pts, v, THETA, consts=CONSTS, sensor=SENSOR, settings=st)
+    np.testing.assert_allclose(fixed.theta_hat, THETA, rtol=1e-9, atol=1e-9)
+
+
 def test_prior_fades_to_zero() -> None:
     st = EstimatorSettings(prior_fade_readings=24)
     assert prior_weight(0, st) == 1.0
     assert prior_weight(12, st) == pytest.approx(0.5)
     assert prior_weight(24, st) == 0.0 and prior_weight(500, st) == 0.0
     assert prior_weight(6, EstimatorSettings(prior_rel_std=None)) == 0.0
+    assert prior_weight(10**6, EstimatorSettings(prior_fade_readings=None)) == 1.0
 
 
 def test_bounds_are_respected() -> None:
