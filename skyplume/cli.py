@@ -17,6 +17,8 @@ COMMANDS: dict[str, str] = {
     "estimate": "skyplume.commands.estimate",
     "reproduce": "skyplume.commands.reproduce",
     "bench": "skyplume.commands.bench",
+    "agent": "skyplume.commands.agent",
+    "simulate": "skyplume.commands.simulate",
 }
 
 

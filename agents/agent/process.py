@@ -1,0 +1,409 @@
+"""The agent process: one OS process per vehicle (``skyplume agent``).
+
+Wires a :class:`~agents.agent.cascade.Cascade` to Zenoh and to a vehicle port:
+
+* gets the mission document from the mission queryable
+  (:func:`agents.agent.mission.fetch_mission`), so an agent elsewhere needs only
+  the mission id and an endpoint;
+* publishes ``state``, ``measurement``, ``estimate``, ``waypoints``, ``plan``,
+  ``penalties`` and ``events`` on its vehicle keys, holds the liveliness token
+  ``alive/<vid>``, answers ``history`` queries (measurements a teammate lacks)
+  and publishes an :class:`~agents.agent.report.AgentReport` at the end;
+* subscribes to every teammate's team keys, to ``checkpoints`` and ``command``,
+  and watches ``alive/*``: a teammate whose token vanishes is dropped.
+
+Simulation (:class:`agents.sim.port.SimVehiclePort`): the agent steps on the
+world's clock ticks. In lockstep (``--fast``) it consumes, at tick k, exactly
+the teammate messages the tick's watermarks name (everything they published
+up to tick k-1, waiting for late ones), passes them through the communication
+model (range, loss, delay; :class:`agents.sim.comm.CommFilter`) with the true
+positions of the tick, and queries a teammate's history when it comes (back)
+into range; the reply is the teammate's store as it was at the end of tick k-1
+(``have["@tick"]``), so the run is deterministic for a seed. A vanished
+teammate never blocks the loop.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from agents.agent.cascade import Cascade, Event, StepInputs, TeamMessage, settings_from_scenario
+from agents.agent.report import AgentEvent, AgentReport
+from agents.protocol.keys import MissionKeys
+from agents.protocol.messages import (
+    CheckpointSet,
+    Command,
+    Estimate,
+    HistoryReply,
+    HistoryRequest,
+    Measurement,
+    Penalties,
+    Plan,
+    ProtocolError,
+    State,
+    Tick,
+    Waypoints,
+)
+from agents.protocol.scenario import Scenario
+from agents.sim.comm import CommFilter, CommModel
+from agents.sim.port import SimVehiclePort
+from agents.transport.zenoh_session import (
+    LivelinessWatcher,
+    Publisher,
+    declare_alive,
+    publisher,
+    request,
+    serve,
+    subscribe,
+)
+
+log = logging.getLogger(__name__)
+
+TEAM_STREAMS: dict[str, type[Any]] = {
+    "state": State, "measurement": Measurement, "estimate": Estimate,
+    "waypoints": Waypoints, "plan": Plan, "penalties": Penalties,
+}  # fmt: skip
+"""Registry name -> message class of every stream an agent shares with its team."""
+
+AS_OF_TICK = "@tick"
+"""Entry of ``HistoryRequest.have`` naming the tick whose snapshot should answer
+(not a vehicle id: ids never contain ``@``)."""
+
+
+@dataclass(frozen=True)
+class AgentOptions:
+    """How the agent process runs.
+
+    Attributes:
+        lockstep_wait_s: lockstep: how long to wait for watermarked teammate
+            messages before stepping without them [s].
+        tick_timeout_s: how long to wait for the world's next tick [s].
+        history_timeout_s: timeout of a history query [s].
+        history_retry_ticks: re-query a teammate in range this often while
+            the store has gaps.
+        deterministic_budget: give the MPC a constant budget clock (``--fast``).
+        linger_s: wait before closing so the report gets out [s].
+    """
+
+    lockstep_wait_s: float = 10.0
+    tick_timeout_s: float = 120.0
+    history_timeout_s: float = 2.0
+    history_retry_ticks: int = 5
+    deterministic_budget: bool = False
+    linger_s: float = 0.3
+
+
+class _Inbox:
+    """Teammate messages by (vehicle, stream, seq), filled on zenoh threads."""
+
+    def __init__(self, me: str) -> None:
+        self.me = me
+        self._cond = threading.Condition()
+        self._buf: dict[tuple[str, str], dict[int, TeamMessage]] = {}
+        self._released: dict[tuple[str, str], int] = {}
+        self._checkpoints: CheckpointSet | None = None
+        self._commands: list[Command] = []
+        self.counts: Counter[str] = Counter()
+
+    def put(self, stream: str, msg: TeamMessage) -> None:
+        if msg.vehicle == self.me:
+            return
+        with self._cond:
+            k = (msg.vehicle, stream)
+            if msg.seq <= self._released.get(k, -1):
+                return
+            self._buf.setdefault(k, {})[msg.seq] = msg
+            self.counts[stream] += 1
+            self._cond.notify_all()
+
+    def put_checkpoints(self, cs: CheckpointSet) -> None:
+        with self._cond:
+            if self._checkpoints is None or cs.version > self._checkpoints.version:
+                self._checkpoints = cs
+
+    def put_command(self, c: Command) -> None:
+        with self._cond:
+            self._commands.append(c)
+
+    def take_control(self) -> tuple[CheckpointSet | None, list[Command]]:
+        with self._cond:
+            cs, self._checkpoints = self._checkpoints, None
+            cmds, self._commands = self._commands, []
+            return cs, cmds
+
+    def _complete(self, marks: dict[str, dict[str, int]], skip: set[str]) -> bool:
+        for vid, streams in marks.items():
+            if vid == self.me or vid in skip:
+                continue
+            for stream, last in streams.items():
+                if stream not in TEAM_STREAMS:
+                    continue
+                k = (vid, stream)
+                have = self._buf.get(k, {})
+                start = self._released.get(k, -1) + 1
+                if any(s not in have for s in range(start, last + 1)):
+                    return False
+        return True
+
+    def release(self, marks: dict[str, dict[str, int]] | None, *, wait_s: float,
+                skip: Callable[[], set[str]]) -> list[tuple[str, TeamMessage]]:
+        """Messages to deliver now, sorted by (vehicle, stream, seq).
+
+        With ``marks`` (lockstep): exactly those up to each watermark, waiting up
+        to ``wait_s`` for missing ones (vehicles in ``skip()`` are not waited
+        for). Without: everything buffered.
+        """
+        out: list[tuple[str, TeamMessage]] = []
+        with self._cond:
+            if marks is not None:
+                ok = self._cond.wait_for(lambda: self._complete(marks, skip()), timeout=wait_s)
+                if not ok:
+                    log.warning("%s: stepping without some teammate messages", self.me)
+            for k in sorted(self._buf):
+                vid, stream = k
+                limit = math.inf
+                if marks is not None:
+                    limit = marks.get(vid, {}).get(stream, -1)
+                seqs = sorted(s for s in self._buf[k] if s <= limit)
+                for s in seqs:
+                    out.append((stream, self._buf[k].pop(s)))
+                if seqs:
+                    self._released[k] = max(self._released.get(k, -1), seqs[-1])
+        return out
+
+
+class AgentProcess:
+    """One vehicle's agent over Zenoh.
+
+    Args:
+        session: an open zenoh session (peer).
+        keys: the mission's keys.
+        scenario: the mission document.
+        vehicle_id: the own vehicle.
+        port: the vehicle port (simulated: the world process's vehicle).
+        options: process options.
+        timer: clock for solve-time statistics.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: MissionKeys, scenario: Scenario,
+                 vehicle_id: str, *, port: SimVehiclePort, options: AgentOptions | None = None,
+                 timer: Callable[[], float] = time.perf_counter) -> None:
+        self.session = session
+        self.keys = keys
+        self.scenario = scenario
+        self.vid = vehicle_id
+        self.port = port
+        self.options = options or AgentOptions()
+        self._timer = timer
+        settings = settings_from_scenario(scenario, vehicle_id)
+        budget = (lambda: 0.0) if self.options.deterministic_budget else None
+        self.cascade = Cascade(settings, timer=timer, mpc_budget_clock=budget)
+        self.comm = CommModel.from_scenario(scenario)
+        self.filter: CommFilter[TeamMessage] = CommFilter(vehicle_id, self.comm)
+        self.inbox = _Inbox(vehicle_id)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._vanished: set[str] = set()
+        self._team = {v.id for v in scenario.vehicles}
+        self._alive_keys = {keys.alive(v): v for v in self._team}
+        self._event_seq = -1
+        self._events: Counter[str] = Counter()
+        self._mpc_status: Counter[str] = Counter()
+        self._mpc_s: list[float] = []
+        self._design_s: list[float] = []
+        self._estimate_s: list[float] = []
+        self._step_s: list[float] = []
+        self._neighbors: set[str] = set()
+        self._history_at: dict[str, int] = {}
+        self._pubs: dict[str, Publisher[Any]] = {
+            name: publisher(session, keys, name, vehicle_id)
+            for name in (*TEAM_STREAMS, "events", "report")
+        }
+        self._entities: list[Any] = []
+        for name, cls in TEAM_STREAMS.items():
+            self._entities.append(subscribe(session, keys.wildcard(name), cls,
+                                            self._team_callback(name)))
+        self._entities.append(subscribe(session, keys.checkpoints(), CheckpointSet,
+                                        lambda _k, m: self.inbox.put_checkpoints(m)))
+        self._entities.append(subscribe(session, keys.command(), Command,
+                                        lambda _k, m: self.inbox.put_command(m)))
+        self._entities.append(serve(session, keys.history(vehicle_id), HistoryRequest,
+                                    self._on_history))
+        self._watcher = LivelinessWatcher(session, keys.all_alive(), on_change=self._on_alive)
+        self._token = declare_alive(session, keys.alive(vehicle_id))
+
+    # ------------------------------------------------------------ callbacks
+    def _team_callback(self, stream: str) -> Callable[[str, Any], None]:
+        def cb(key: str, msg: Any) -> None:
+            try:
+                vid = self.keys.vehicle_of(key, stream)
+            except ValueError:
+                return
+            if vid == msg.vehicle and vid in self._team:
+                self.inbox.put(stream, msg)
+
+        return cb
+
+    def _on_alive(self, key: str, up: bool) -> None:
+        vid = self._alive_keys.get(key)
+        if vid is not None and vid != self.vid and not up:
+            with self._lock:
+                self._vanished.add(vid)
+
+    def _gone(self) -> set[str]:
+        with self._lock:
+            return set(self._vanished)
+
+    def _on_history(self, req: HistoryRequest) -> HistoryReply:
+        have = {k: v for k, v in req.have.items() if k != AS_OF_TICK}
+        as_of = req.have.get(AS_OF_TICK)
+        return HistoryReply(responder=self.vid,
+                            measurements=self.cascade.missing_for(have, as_of_step=as_of))
+
+    def stop(self) -> None:
+        """Ask the loop to end (thread-safe; e.g. from a SIGTERM handler)."""
+        self._stop.set()
+
+    # ----------------------------------------------------------------- loop
+    def _alive(self) -> frozenset[str]:
+        return frozenset(self._team - self._gone())
+
+    def _publish_event(self, e: Event) -> None:
+        self._event_seq += 1
+        self._events[e.kind] += 1
+        level = logging.WARNING if e.kind.endswith(("failed", "fallback", "lost")) else logging.INFO
+        log.log(level, "%s t=%.1f %s %s", self.vid, e.t_s, e.kind, e.detail)
+        self._pubs["events"].put(AgentEvent(vehicle=self.vid, seq=self._event_seq, t_s=e.t_s,
+                                            kind=e.kind, detail=e.detail[:500]))
+
+    def _deliver(self, tick: Tick) -> list[TeamMessage]:
+        marks = tick.watermarks if tick.lockstep else None
+        released = self.inbox.release(marks, wait_s=self.options.lockstep_wait_s,
+                                      skip=self._gone)
+        if not tick.positions:
+            return [m for _, m in released]
+        self.filter.update_positions(tick.positions)
+        for stream, msg in released:
+            self.filter.offer(msg.vehicle, f"{stream}:{msg.seq}", msg.t_s, msg)
+        return self.filter.release(tick.t_s)
+
+    def _handover(self, tick: Tick) -> None:
+        """Query teammates that came (back) into range, or that may fill gaps."""
+        if not tick.positions:
+            return
+        near = set(self.comm.neighbors(tick.positions, self.vid)) - self._gone()
+        new = near - self._neighbors
+        self._neighbors = near
+        gaps = self.cascade.store.has_gaps()
+        for vid in sorted(near):
+            due = vid in new and tick.seq > 0
+            if gaps and tick.seq - self._history_at.get(vid, -10**9) >= \
+                    self.options.history_retry_ticks:
+                due = True
+            if not due:
+                continue
+            self._history_at[vid] = tick.seq
+            have = self.cascade.store.have()
+            if tick.lockstep:
+                have[AS_OF_TICK] = tick.seq - 1
+            try:
+                rep = request(self.session, self.keys.history(vid),
+                              HistoryRequest(requester=self.vid, have=have), HistoryReply,
+                              timeout_s=self.options.history_timeout_s)
+            except (TimeoutError, ProtocolError) as exc:
+                self._publish_event(Event(tick.t_s, "history_failed", f"{vid}: {exc}"))
+                continue
+            n = self.cascade.merge_history(rep.measurements)
+            if n:
+                self._publish_event(Event(tick.t_s, "history", f"{n} measurements from {vid}"))
+
+    def run(self) -> AgentReport:
+        """Fly the mission until the world's last tick (or :meth:`stop`)."""
+        prev = -1
+        now = 0.0
+        done_published = False
+        while not self._stop.is_set():
+            try:
+                tick = self.port.wait_tick(prev, timeout_s=self.options.tick_timeout_s)
+            except TimeoutError:
+                log.error("%s: no tick from the world within %.0f s; giving up", self.vid,
+                          self.options.tick_timeout_s)
+                break
+            prev = tick.seq
+            now = tick.t_s
+            if tick.stop:
+                break
+            if tick.positions and self.vid not in tick.positions:
+                log.error("%s: the world lists this vehicle as lost; ending", self.vid)
+                break
+            t_step = self._timer()
+            received = self._deliver(tick)
+            self._handover(tick)
+            state = self.port.get_state()
+            meas = self.port.take_measurement() if self.cascade.measurement_due(now) else None
+            cps, cmds = self.inbox.take_control()
+            actions = self.cascade.step(now, StepInputs(
+                state=state, measurement=meas, received=received, alive=self._alive(),
+                checkpoints=cps, commands=cmds))
+            c = actions.command
+            self.port.send_velocity(c.vel_enu_m_s, t_s=now, yaw_rate_rad_s=c.yaw_rate_rad_s,
+                                    speed_m_s=c.speed_m_s)
+            for msg in actions.publish:
+                self._pubs[_stream_of(msg)].put(msg)
+            for e in actions.events:
+                self._publish_event(e)
+            self.cascade.store.mark(tick.seq)
+            if actions.mpc_time_s is not None:
+                self._mpc_s.append(actions.mpc_time_s)
+            if actions.design_time_s is not None:
+                self._design_s.append(actions.design_time_s)
+            if actions.estimate_time_s is not None:
+                self._estimate_s.append(actions.estimate_time_s)
+            self._mpc_status[actions.mpc_status] += 1
+            self._step_s.append(self._timer() - t_step)
+            self.port.ack(tick.seq, published=self.cascade.published_seqs(), done=actions.done)
+            if actions.done and not done_published:
+                done_published = True
+                self._publish_event(Event(now, "done", "stopped by command"))
+        report = self.report(now)
+        self._pubs["report"].put(report)
+        return report
+
+    def report(self, now: float) -> AgentReport:
+        return AgentReport(
+            vehicle=self.vid, t_s=now, steps=len(self._step_s), mpc_s=self._mpc_s,
+            design_s=self._design_s, estimate_s=self._estimate_s, step_s=self._step_s,
+            mpc_status=dict(self._mpc_status), events=dict(self._events),
+            n_measurements=len(self.cascade.store),
+            theta_hat=tuple(float(x) for x in self.cascade.theta_hat),  # type: ignore[arg-type]
+            done=self.cascade.done)
+
+    def close(self) -> None:
+        """Undeclare everything (the session stays open)."""
+        time.sleep(self.options.linger_s)
+        self._token.undeclare()
+        self._watcher.close()
+        for e in self._entities:
+            if hasattr(e, "close"):
+                e.close()
+            else:
+                e.undeclare()
+        for p in self._pubs.values():
+            p.close()
+        self.port.close()
+
+
+_STREAM_OF = {cls: name for name, cls in TEAM_STREAMS.items()}
+
+
+def _stream_of(msg: TeamMessage) -> str:
+    return _STREAM_OF[type(msg)]

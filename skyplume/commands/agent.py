@@ -1,0 +1,76 @@
+"""``skyplume agent --mission ID --vehicle ID [--zenoh ENDPOINT]``: one vehicle's agent."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from types import FrameType
+
+from skyplume.cli import CliError
+
+HELP = "run one vehicle's agent (estimate -> design -> MPC) over Zenoh"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mission", required=True, help="mission id (Zenoh key prefix skyplume/<ID>)")
+    p.add_argument("--vehicle", required=True, help="vehicle id in the mission document")
+    p.add_argument("--zenoh", default="tcp/127.0.0.1:7447",
+                   help="endpoint to connect to (router or a peer), default %(default)s")
+    p.add_argument("--listen", default=None,
+                   help="own endpoint to listen on (default: a free loopback port), so "
+                        "teammates reach this agent directly when the router is gone")
+    p.add_argument("--fast", action="store_true",
+                   help="lockstep simulation: constant MPC budget clock (deterministic split)")
+    p.add_argument("--mission-timeout", type=float, default=30.0,
+                   help="seconds to wait for the mission document (default %(default)s)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from agents.agent.mission import fetch_mission
+    from agents.agent.process import AgentOptions, AgentProcess
+    from agents.protocol.keys import MissionKeys, check_id
+    from agents.protocol.scenario import ScenarioError
+    from agents.sim.port import SimVehiclePort
+    from agents.transport.zenoh_session import SessionConfig, free_port, loopback, open_session
+
+    try:
+        keys = MissionKeys(args.mission)
+        check_id(args.vehicle, what="--vehicle")
+        listen = args.listen or loopback(free_port())
+        cfg = SessionConfig(mode="peer", listen=(listen,), connect=(args.zenoh,))
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    session = open_session(cfg)
+    try:
+        try:
+            scenario = fetch_mission(session, keys, timeout_s=args.mission_timeout)
+        except (TimeoutError, ScenarioError) as exc:
+            raise CliError(str(exc)) from None
+        if args.vehicle not in {v.id for v in scenario.vehicles}:
+            raise CliError(f"--vehicle {args.vehicle!r} is not in mission {args.mission!r}")
+        port = SimVehiclePort(session, keys, args.vehicle)
+        agent = AgentProcess(session, keys, scenario, args.vehicle, port=port,
+                             options=AgentOptions(deterministic_budget=args.fast))
+
+        def on_term(_sig: int, _frame: FrameType | None) -> None:
+            agent.stop()
+            port.clock.stop()
+
+        signal.signal(signal.SIGTERM, on_term)
+        report = agent.run()
+        agent.close()
+        log.info("%s finished: %d steps, %d measurements", args.vehicle, report.steps,
+                 report.n_measurements)
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from skyplume.cli import main
+
+    sys.exit(main(["agent", *sys.argv[1:]]))

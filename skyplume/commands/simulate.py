@@ -1,0 +1,89 @@
+"""``skyplume simulate SCENARIO.json --out RESULT.json [--speed X|--fast]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from skyplume.cli import CliError
+
+HELP = "run a whole mission headless: world + one agent process per vehicle over Zenoh"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", type=Path, metavar="SCENARIO.json", help="scenario document")
+    p.add_argument("--out", type=Path, required=True, metavar="RESULT.json",
+                   help="result document; a PNG summary is written next to it")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fast", action="store_true",
+                   help="lockstep simulated clock, as fast as possible (the default)")
+    g.add_argument("--speed", type=float, default=None, metavar="X",
+                   help="run at X times wall-clock speed")
+    p.add_argument("--plant", choices=["rotorpy", "point_mass"], default=None,
+                   help="override the scenario's quadrotor plant")
+    p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="write each process's output to DIR/<name>.log")
+    p.add_argument("--timeout", type=float, default=None, help="wall-clock limit [s]")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def load_scenario(path: Path, *, duration: float | None = None) -> Any:
+    """Read and validate a scenario file; CliError naming the field if it is bad."""
+    from agents.protocol.scenario import ScenarioError, parse_scenario
+
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise CliError(f"cannot read {path}: {exc.strerror}") from None
+    try:
+        sc = parse_scenario(text)
+        if duration is not None:
+            sc = parse_scenario({**json.loads(sc.model_dump_json()), "duration": duration})
+    except ScenarioError as exc:
+        raise CliError(f"{path}: {exc}") from None
+    if sc.puff_truth is None:
+        raise CliError(f"{path}: puff_truth: required for simulate (the true release)")
+    return sc
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return x
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.speed is not None and not args.speed > 0:
+        raise CliError("--speed must be > 0")
+    scenario = load_scenario(args.scenario, duration=args.duration)
+
+    from skyplume.simulate.result import plot_summary
+    from skyplume.simulate.runner import SimulateOptions, SimulationError, run_simulation
+
+    opts = SimulateOptions(fast=args.speed is None, speed=args.speed or 1.0, plant=args.plant,
+                           progress=not args.no_progress and sys.stderr.isatty(),
+                           log_dir=args.log_dir, timeout_s=args.timeout,
+                           verbose=bool(getattr(args, "verbose", False)))
+    try:
+        doc = run_simulation(scenario, opts)
+    except (SimulationError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(_clean(doc), indent=1) + "\n")
+    png = plot_summary(doc, args.out.with_suffix(".png"))
+    lost = ", ".join(doc["vehicles_lost"]) or "none"
+    rmse = doc["rmse"][-1] if doc["rmse"] else float("nan")
+    pmax = max(doc["penalty_max"] or [0.0])
+    print(f"{args.out} ({png.name}): RMSE {rmse:.2f}, max penalty {pmax:.0f}, "
+          f"min separation {doc['min_separation'] or float('nan'):.1f} m, "
+          f"RTF {doc['realtime_factor'] or float('nan'):.1f}, lost: {lost}")
+    return 0

@@ -1,0 +1,291 @@
+"""One simulated mission end to end, agents as separate processes over Zenoh.
+
+:func:`run_simulation`:
+
+1. opens a Zenoh session in router mode on an explicit free loopback port
+   (multicast scouting off) and serves the mission document on the mission
+   queryable;
+2. subscribes to everything it collects (odometry, clock, estimates,
+   measurements, events, reports, liveliness);
+3. starts the process table (:func:`skyplume.simulate.processes.mission_table`:
+   the world process and one agent per vehicle) under a
+   :class:`~skyplume.simulate.processes.Supervisor`;
+4. follows the world's clock (progress bar), injects what the options ask for
+   at given mission times (checkpoint edits, operator commands, SIGKILL of an
+   agent), and waits until the world has finished;
+5. builds the result document (:mod:`skyplume.simulate.result`).
+
+No backend is needed; the collector is just another Zenoh participant.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from agents.agent.mission import serve_mission
+from agents.agent.report import AgentEvent, AgentReport
+from agents.protocol.keys import MissionKeys
+from agents.protocol.messages import (
+    CheckpointSet,
+    CheckpointSpec,
+    Command,
+    Estimate,
+    Measurement,
+    Odometry,
+    Tick,
+)
+from agents.protocol.scenario import Scenario
+from agents.transport.zenoh_session import (
+    LivelinessWatcher,
+    SessionConfig,
+    free_port,
+    loopback,
+    open_session,
+    publisher,
+    subscribe,
+)
+from skyplume.simulate.processes import Supervisor, mission_table
+from skyplume.simulate.result import Collected, build_result
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CheckpointEdit:
+    """Publish a new checkpoint set at mission time ``t_s`` (version = order + 1)."""
+
+    t_s: float
+    checkpoints: tuple[CheckpointSpec, ...]
+
+
+@dataclass(frozen=True)
+class OperatorCommand:
+    """Publish an operator command at mission time ``t_s``."""
+
+    t_s: float
+    action: Literal["launch", "pause", "resume", "stop", "return_home"]
+    vehicles: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """How :func:`run_simulation` runs.
+
+    Attributes:
+        fast: lockstep simulated clock, as fast as possible (else ``speed``).
+        speed: simulated seconds per wall second when not ``fast``.
+        plant: plant override ("rotorpy", "point_mass").
+        progress: show a progress bar.
+        kill: ``(vehicle, mission time)``: SIGKILL that agent at that time.
+        edits: checkpoint edits.
+        commands: operator commands.
+        log_dir: per-process logs (None: the children inherit stderr).
+        timeout_s: wall-clock limit of the whole run [s] (None: none).
+        mission_id: Zenoh mission id (default: random).
+        verbose: debug logging in the children.
+    """
+
+    fast: bool = True
+    speed: float = 1.0
+    plant: str | None = None
+    progress: bool = False
+    kill: tuple[tuple[str, float], ...] = ()
+    edits: tuple[CheckpointEdit, ...] = ()
+    commands: tuple[OperatorCommand, ...] = ()
+    log_dir: Path | None = None
+    timeout_s: float | None = None
+    mission_id: str | None = None
+    verbose: bool = False
+
+
+class SimulationError(RuntimeError):
+    """The mission could not be run (world failed, timeout)."""
+
+
+@dataclass
+class _Collector:
+    keys: MissionKeys
+    col: Collected = field(default_factory=Collected)
+    lock: threading.Condition = field(default_factory=threading.Condition)
+    tick: Tick | None = None
+    first_tick_wall: float | None = None
+    last_tick_wall: float | None = None
+    finished: bool = False
+    vehicles: tuple[str, ...] = ()
+
+    def on_odometry(self, key: str, m: Odometry) -> None:
+        with self.lock:
+            self.col.odometry.setdefault(m.vehicle, {})[m.seq] = (m.t_s, *m.pos_enu_m)
+
+    def on_tick(self, _key: str, m: Tick) -> None:
+        with self.lock:
+            if self.tick is None or m.seq > self.tick.seq:
+                now = time.monotonic()
+                if self.first_tick_wall is None:
+                    self.first_tick_wall = now
+                self.last_tick_wall = now
+                self.tick = m
+                self.col.ticks = m.seq + 1
+                if m.stop:
+                    self.finished = True
+                self.lock.notify_all()
+
+    def on_estimate(self, _key: str, m: Estimate) -> None:
+        with self.lock:
+            self.col.estimates.setdefault(m.vehicle, []).append(m)
+
+    def on_measurement(self, _key: str, m: Measurement) -> None:
+        with self.lock:
+            self.col.measurements.setdefault(m.id, m)
+
+    def on_event(self, _key: str, m: AgentEvent) -> None:
+        with self.lock:
+            self.col.events.append((m.vehicle, m.t_s, m.kind, m.detail))
+
+    def on_report(self, _key: str, m: AgentReport) -> None:
+        with self.lock:
+            self.col.reports[m.vehicle] = m
+            self.lock.notify_all()
+
+    def on_alive(self, key: str, up: bool) -> None:
+        if up:
+            return
+        with self.lock:
+            for v in self.vehicles:
+                if key == self.keys.alive(v) and not self.finished and self.tick is not None:
+                    self.col.lost.setdefault(v, self.tick.t_s)
+
+
+def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -> dict[str, Any]:
+    """Run ``scenario`` headless and return its result document (DESIGN.md 2.3).
+
+    Raises:
+        ValueError: the scenario cannot be simulated (no ``puff_truth``).
+        SimulationError: the world process failed or the run timed out.
+    """
+    o = options or SimulateOptions()
+    if scenario.puff_truth is None:
+        raise ValueError("puff_truth: required for simulate (the world needs a true release)")
+    vids = tuple(v.id for v in scenario.vehicles)
+    for vid, _t in o.kill:
+        if vid not in vids:
+            raise ValueError(f"kill: unknown vehicle {vid!r}")
+    mission = o.mission_id or f"sim-{uuid.uuid4().hex[:10]}"
+    keys = MissionKeys(mission)
+    endpoint = loopback(free_port())
+    session = open_session(SessionConfig(mode="router", listen=(endpoint,)))
+    c = _Collector(keys, vehicles=vids)
+    c.col.checkpoint_sets.append((0.0, [CheckpointSpec(
+        id=cp.id, position=tuple(cp.position), penalty=cp.penalty, priority=cp.priority)  # type: ignore[arg-type]
+        for cp in scenario.checkpoints]))
+    entities: list[Any] = [
+        serve_mission(session, keys, scenario),
+        subscribe(session, keys.wildcard("odometry"), Odometry, c.on_odometry),
+        subscribe(session, keys.clock(), Tick, c.on_tick),
+        subscribe(session, keys.wildcard("estimate"), Estimate, c.on_estimate),
+        subscribe(session, keys.wildcard("measurement"), Measurement, c.on_measurement),
+        subscribe(session, keys.wildcard("events"), AgentEvent, c.on_event),
+        subscribe(session, keys.wildcard("report"), AgentReport, c.on_report),
+    ]
+    watcher = LivelinessWatcher(session, keys.all_alive(), on_change=c.on_alive)
+    cp_pub = publisher(session, keys, "checkpoints")
+    cmd_pub = publisher(session, keys, "command")
+    table = mission_table(mission, endpoint, vids, fast=o.fast, speed=o.speed, plant=o.plant,
+                          verbose=o.verbose)
+    sup = Supervisor(table, log_dir=o.log_dir)
+    n_ticks = max(1, round(scenario.duration / scenario.mpc.dt))
+    bar = None
+    if o.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_ticks, unit="tick", desc=scenario.name, leave=False)
+    pending_kill = sorted(o.kill, key=lambda kv: kv[1])
+    pending_edit = sorted(o.edits, key=lambda e: e.t_s)
+    pending_cmd = sorted(o.commands, key=lambda e: e.t_s)
+    version = 0
+    cmd_seq = 0
+    wall0 = time.monotonic()
+    try:
+        sup.start()
+        shown = 0
+        while True:
+            with c.lock:
+                c.lock.wait(timeout=0.1)
+                tick = c.tick
+                finished = c.finished
+            for ex in sup.poll():
+                c.col.exits[ex.name] = ex.returncode
+                if ex.name == "world" and not finished and not c.finished:
+                    raise SimulationError(f"the world process exited with status "
+                                          f"{ex.returncode} before the mission ended")
+            t_now = tick.t_s if tick is not None else -math.inf
+            while pending_edit and pending_edit[0].t_s <= t_now:
+                e = pending_edit.pop(0)
+                version += 1
+                cp_pub.put(CheckpointSet(version=version, checkpoints=list(e.checkpoints),
+                                         t_s=t_now))
+                c.col.checkpoint_sets.append((t_now + scenario.mpc.dt, list(e.checkpoints)))
+            while pending_cmd and pending_cmd[0].t_s <= t_now:
+                oc = pending_cmd.pop(0)
+                cmd_pub.put(Command(id=f"{mission}-{cmd_seq}", seq=cmd_seq, action=oc.action,
+                                    vehicles=oc.vehicles, t_s=t_now))
+                cmd_seq += 1
+            while pending_kill and pending_kill[0][1] <= t_now:
+                vid, _ = pending_kill.pop(0)
+                log.warning("killing agent %s at t=%.1f s (SIGKILL)", vid, t_now)
+                sup.kill(f"agent:{vid}", signal.SIGKILL)
+                with c.lock:
+                    c.col.lost.setdefault(vid, t_now)
+            if bar is not None and tick is not None and tick.seq > shown:
+                bar.update(tick.seq - shown)
+                shown = tick.seq
+            if finished:
+                break
+            if o.timeout_s is not None and time.monotonic() - wall0 > o.timeout_s:
+                raise SimulationError(f"the mission did not finish within {o.timeout_s} s")
+        # the last tick (stop) is out: agents publish their reports and exit
+        live = [v for v in vids if v not in c.col.lost]
+        deadline = time.monotonic() + 30.0
+        with c.lock:
+            c.lock.wait_for(lambda: all(v in c.col.reports for v in live) or
+                            time.monotonic() > deadline, timeout=30.0)
+        sup.wait([s.name for s in table], timeout_s=15.0)
+    finally:
+        if bar is not None:
+            bar.close()
+        exits = sup.stop(grace_s=5.0)
+        for name, ex in exits.items():
+            c.col.exits.setdefault(name, ex.returncode)
+        watcher.close()
+        for ent in entities:
+            if hasattr(ent, "close"):
+                ent.close()
+            else:
+                ent.undeclare()
+        cp_pub.close()
+        cmd_pub.close()
+        session.close()
+    with c.lock:
+        if c.first_tick_wall is not None and c.last_tick_wall is not None:
+            c.col.wall_s = c.last_tick_wall - c.first_tick_wall
+        return build_result(scenario, c.col)
+
+
+def edit_priorities(scenario: Scenario, t_s: float, priorities: dict[str, float]) -> CheckpointEdit:
+    """A checkpoint edit that changes some priorities and keeps the rest of the set."""
+    cps: Sequence[Any] = scenario.checkpoints
+    unknown = set(priorities) - {cp.id for cp in cps}
+    if unknown:
+        raise ValueError(f"edit: unknown checkpoints {sorted(unknown)}")
+    return CheckpointEdit(t_s, tuple(CheckpointSpec(
+        id=cp.id, position=tuple(cp.position), penalty=cp.penalty,  # type: ignore[arg-type]
+        priority=priorities.get(cp.id, cp.priority)) for cp in cps))

@@ -1,0 +1,66 @@
+"""World process entry point: ``python -m skyplume.simulate.world --mission ID --zenoh EP``.
+
+Fetches the mission document over Zenoh (like an agent), builds the
+:class:`agents.sim.world.World` and runs it with
+:class:`agents.sim.world.WorldProcess` until the mission ends.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from types import FrameType
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="skyplume-world", description=__doc__.splitlines()[0])
+    p.add_argument("--mission", required=True)
+    p.add_argument("--zenoh", required=True, help="endpoint to connect to")
+    p.add_argument("--listen", default=None, help="own endpoint (default: a free loopback port)")
+    p.add_argument("--speed", type=float, default=None,
+                   help="simulated seconds per wall second (default: lockstep --fast)")
+    p.add_argument("--plant", default=None, help="override the scenario's plant")
+    p.add_argument("--wait-agents", type=float, default=120.0,
+                   help="seconds to wait for every agent's liveliness token")
+    p.add_argument("--ack-timeout", type=float, default=120.0,
+                   help="fast mode: seconds without an ack before a vehicle counts as lost")
+    p.add_argument("-v", "--verbose", action="store_true")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s world %(name)s: %(message)s")
+
+    from agents.agent.mission import fetch_mission
+    from agents.protocol.keys import MissionKeys
+    from agents.sim.world import World, WorldOptions, WorldProcess
+    from agents.transport.zenoh_session import SessionConfig, free_port, loopback, open_session
+
+    keys = MissionKeys(args.mission)
+    listen = args.listen or loopback(free_port())
+    session = open_session(SessionConfig(mode="peer", listen=(listen,), connect=(args.zenoh,)))
+    try:
+        scenario = fetch_mission(session, keys)
+        world = World(scenario, plant=args.plant)
+        opts = WorldOptions(mode="fast" if args.speed is None else "speed",
+                            speed=args.speed or 1.0, plant=args.plant,
+                            wait_agents_s=args.wait_agents, ack_timeout_s=args.ack_timeout)
+        wp = WorldProcess(world, session, keys, options=opts)
+
+        def on_term(_sig: int, _frame: FrameType | None) -> None:
+            wp.stop()
+
+        signal.signal(signal.SIGTERM, on_term)
+        try:
+            res = wp.run()
+        finally:
+            wp.close()
+        logging.getLogger(__name__).info("world done: %d ticks in %.1f s, lost %s", res.ticks,
+                                         res.wall_s, res.lost)
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
