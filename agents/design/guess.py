@@ -176,18 +176,38 @@ def fixed_wing_candidates(spec: FixedWingSpec, x0: NDArray[np.float64],
     return xs, us
 
 
+def first_position_bounds(spec: VehicleSpec, x0: NDArray[np.float64], dt: float,
+                          lo: NDArray[np.float64], hi: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Position bounds of x^1, widened to contain its forced value.
+
+    With Euler steps the first position ``p^1 = p^0 + dt v^0`` (and, for a
+    fixed-wing, its heading) does not depend on any input; if the initial state
+    heads out of the box (e.g. 1e-7 m below z_min after a previous design's
+    rounding) the NLP would be infeasible for a constant, so its bound is
+    widened to the forced value instead.
+    """
+    p1 = spec.euler_step(x0, np.zeros(spec.n_u), dt)[0:3]
+    return np.minimum(lo, p1), np.maximum(hi, p1)
+
+
 def violations(spec: VehicleSpec, xs: NDArray[np.float64], us: NDArray[np.float64],
                lo: NDArray[np.float64], hi: NDArray[np.float64], dt: float
                ) -> NDArray[np.float64]:
     """Largest violation per trajectory (K,) of the bounds of states x^1..x^N and
-    inputs and of the terminal condition (:func:`terminal_rows`)."""
+    inputs and of the terminal condition (:func:`terminal_rows`); the first
+    position is checked against :func:`first_position_bounds`."""
     vlo, vhi = spec.velocity_bounds()
     ulo, uhi = spec.input_bounds()
     s = xs[:, 1:]
+    n = s.shape[1]
+    lo1, hi1 = first_position_bounds(spec, xs[0, 0], dt, lo, hi)
+    lo_s = np.vstack([lo1[None], np.tile(lo, (n - 1, 1))])
+    hi_s = np.vstack([hi1[None], np.tile(hi, (n - 1, 1))])
     with np.errstate(invalid="ignore"):
         parts = [
-            np.max(lo - s[..., 0:3], axis=(1, 2)),
-            np.max(s[..., 0:3] - hi, axis=(1, 2)),
+            np.max(lo_s - s[..., 0:3], axis=(1, 2)),
+            np.max(s[..., 0:3] - hi_s, axis=(1, 2)),
             np.max(np.where(np.isfinite(vlo), vlo - s[..., 3:6], -np.inf), axis=(1, 2)),
             np.max(np.where(np.isfinite(vhi), s[..., 3:6] - vhi, -np.inf), axis=(1, 2)),
             np.max(ulo - us, axis=(1, 2)),

@@ -10,7 +10,13 @@ information matrix (:mod:`agents.design.information`) is minimal, subject to
   shooting: the states ``x^1..x^N`` and inputs ``u^0..u^(N-1)`` are variables,
   ``x^(k+1) = x^k + dt_m f(x^k, u^k)`` are equality constraints;
 * the domain box incl. ``z_min`` and the velocity limits on every state
-  ``x^1..x^N`` (3.31d), the input limits (3.31e).
+  ``x^1..x^N`` (3.31d), the input limits (3.31e);
+* a terminal braking condition on ``x^N`` (not in the thesis):
+  ``lo <= p + c v <= hi`` per axis (quadrotor: x, y, z; fixed-wing: z), with
+  ``c`` from :func:`agents.design.guess.braking_coefficient`. Without it the
+  last state may head into a wall (e.g. descending fast toward z_min) and the
+  NEXT design, which starts from an earlier state of this one, is infeasible --
+  measured: "extra = 2" alone does not guarantee a feasible follow-up.
 
 Waypoint ``k = 1..N`` is the position of ``x^k`` at time ``t_start + k dt_m``;
 ``x^0`` is the given initial state at ``t_start``. The caller uses the first
@@ -45,7 +51,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agents.design.criteria import E_POWER, check_criterion, criterion_casadi, log_det
-from agents.design.guess import candidates, terminal_rows, violations
+from agents.design.guess import candidates, first_position_bounds, terminal_rows, violations
 from agents.design.information import (
     SCALE_FLOORS,
     default_scale,
@@ -573,6 +579,9 @@ def design_waypoints(
         ubw[cu] = np.tile(uhi, n)
         lbw[cx] = np.tile(np.concatenate([plo, vlo]), n)
         ubw[cx] = np.tile(np.concatenate([phi, vhi]), n)
+        lo1, hi1 = first_position_bounds(v.spec, v.state, dt, plo, phi)
+        lbw[cx.start:cx.start + 3] = lo1
+        ubw[cx.start:cx.start + 3] = hi1
         pvals += [v.state, _model_param_values(v.spec, dt)]
     pvec = np.concatenate(pvals)
     lbg, ubg = _g_bounds(vs, settings)

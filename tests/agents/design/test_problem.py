@@ -228,3 +228,15 @@ def test_same_inputs_give_the_same_design() -> None:
     b = _design([_quad()])
     for x, y in itertools.zip_longest(a.waypoints, b.waypoints):
         np.testing.assert_array_equal(x, y)
+
+
+def test_initial_state_heading_just_below_z_min_is_still_solved() -> None:
+    """Rounding of a previous design can leave p0 + dt v0 1e-7 m below z_min; the
+    first position is forced by x^0, so the design must still succeed."""
+    s = DesignSettings()
+    state = np.array([-50.0, 0.0, 5.2, 2.0, 0.0, -0.10000008])  # p1_z = 5 - 1.6e-7
+    vs = [VehicleDesignInput(spec=QuadrotorSpec(), state=state)]
+    res = _design(vs, s)
+    assert res.success, res.message
+    assert res.waypoints[0][0, 2] == pytest.approx(5.0 - 1.6e-7, abs=1e-9)
+    assert np.all(res.waypoints[0][1:, 2] >= 5.0 - 1e-6)
