@@ -28,15 +28,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.control.dynamics import VehicleVars
+from agents.control.dynamics import VehicleVars, reachable_bounds
 from agents.control.hybridization import OPTIMAL_8, PwaHeading
 from agents.control.milp import Milp
 from agents.vehicles.models import FixedWingSpec
+
+if TYPE_CHECKING:
+    from agents.control.dynamics import VehicleModel
+    from agents.control.problem import SubsystemProblem
 
 __all__ = [
     "Discretization",
@@ -48,9 +52,11 @@ __all__ = [
     "simulate_pwa",
     "simulate_nonlinear",
     "add_fixed_wing",
+    "build_fixed_wing_pair_problem",
 ]
 
 Discretization = Literal["exact", "euler"]
+Formulation = Literal["hull", "bigm"]
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -210,9 +216,26 @@ def add_fixed_wing(
     heading: PwaHeading = OPTIMAL_8,
     pos_lb: ArrayLike | None = None,
     pos_ub: ArrayLike | None = None,
+    formulation: Formulation = "hull",
     name: str = "fw",
 ) -> VehicleVars:
     """Add one fixed-wing vehicle's PWA dynamics (2.31, 4.9-4.12) to ``milp``.
+
+    Two equivalent formulations (same feasible trajectories):
+
+    * ``"bigm"`` -- the thesis' literal model: wrap binaries (4.12) by Big-M
+      equivalences, partition implications (4.9) by Big-M, and the products
+      ``delta_i q`` of (4.11) by (2.18).
+    * ``"hull"`` (default) -- the convex-hull (disaggregated) form of the same
+      disjunction: the unwrapped heading range of each step is tiled by the
+      partitions and their copies shifted by +-2 pi (the wrap of 4.12 is the
+      choice of a shifted copy), ``phi = sum_j lambda_j`` with
+      ``lo_j delta_j <= lambda_j <= hi_j delta_j``, and likewise ``omega``,
+      ``uomega`` for the exact discretization. Its LP relaxation is the
+      tightest possible, which HiGHS needs: on the head-on pair of
+      :func:`build_fixed_wing_pair_problem` the Big-M form finds no incumbent
+      in 20 s. ``delta`` and ``wrap`` are then reported as sums of the copies'
+      binaries (continuous columns that are integral at every solution).
 
     Args:
         milp: the model to extend.
@@ -226,6 +249,7 @@ def add_fixed_wing(
         pos_lb, pos_ub: optional domain box [m], shape ``(3,)``, for steps
             ``k >= 1`` (an axis whose reachable interval misses the box keeps
             the reachable bounds, so the model stays feasible).
+        formulation: ``"hull"`` or ``"bigm"`` (see above).
         name: prefix for the column names kept in ``milp.names``.
 
     Returns:
@@ -253,19 +277,20 @@ def add_fixed_wing(
     turn = n_steps * dt_s * spec.omega_max_rad_s
     if turn >= 2 * math.pi:
         raise ValueError("horizon * dt * omega_max >= 2 pi: one heading wrap is not enough")
-    n_part = heading.n_partitions
-    bp = np.asarray(heading.breakpoints_rad, dtype=float)
-    m_sin, c_sin, m_cos, c_cos = heading.slopes_offsets()
-    s = spec.speed_m_s
-
     k = np.arange(n_steps + 1, dtype=float)
     bx, by = _step_bound(spec, dt_s, heading, discretization)
     lb = np.empty((n_steps + 1, 6))
     ub = np.empty((n_steps + 1, 6))
     lb[:, 0], ub[:, 0] = xi[0] - k * bx, xi[0] + k * bx
     lb[:, 1], ub[:, 1] = xi[1] - k * by, xi[1] + k * by
-    lb[:, 2] = xi[2] - k * dt_s * spec.vz_max_m_s
-    ub[:, 2] = xi[2] + k * dt_s * spec.vz_max_m_s
+    # (z, vz) and (phi, omega) are box-limited double integrators: exact intervals.
+    z_lo, z_hi, vz_lo, vz_hi = reachable_bounds(
+        xi[[2, 4]], horizon=n_steps, dt_s=dt_s, v_max=[spec.vz_max_m_s],
+        u_max=[spec.uz_max_m_s2], discretization=discretization)
+    p_lo, p_hi, w_lo, w_hi = reachable_bounds(
+        xi[[3, 5]], horizon=n_steps, dt_s=dt_s, v_max=[spec.omega_max_rad_s],
+        u_max=[spec.uomega_max_rad_s2], discretization=discretization)
+    lb[:, 2], ub[:, 2] = z_lo[:, 0], z_hi[:, 0]
     if pos_lb is not None or pos_ub is not None:
         dlo = np.broadcast_to(np.asarray(-np.inf if pos_lb is None else pos_lb, float), (3,))
         dhi = np.broadcast_to(np.asarray(np.inf if pos_ub is None else pos_ub, float), (3,))
@@ -274,19 +299,55 @@ def add_fixed_wing(
         ok = lo <= hi
         lb[1:, :3] = np.where(ok, lo, lb[1:, :3])
         ub[1:, :3] = np.where(ok, hi, ub[1:, :3])
-    lb[:, 3] = xi[3] - k * dt_s * spec.omega_max_rad_s
-    ub[:, 3] = xi[3] + k * dt_s * spec.omega_max_rad_s
-    lb[:, 4], ub[:, 4] = -spec.vz_max_m_s, spec.vz_max_m_s
-    lb[:, 5], ub[:, 5] = -spec.omega_max_rad_s, spec.omega_max_rad_s
+    lb[:, 3], ub[:, 3] = p_lo[:, 0], p_hi[:, 0]
+    lb[:, 4], ub[:, 4] = vz_lo[:, 0], vz_hi[:, 0]
+    lb[:, 5], ub[:, 5] = w_lo[:, 0], w_hi[:, 0]
     lb[0], ub[0] = xi, xi
     state = milp.add_vars((n_steps + 1, 6), lb=lb, ub=ub, name=f"{name}.state")
     u_hi = np.array([spec.uz_max_m_s2, spec.uomega_max_rad_s2])
     inputs = milp.add_vars((n_steps, 2), lb=-u_hi, ub=u_hi, name=f"{name}.u")
 
+    if formulation == "hull":
+        delta, wrap, products = _hull_xy_rows(
+            milp, state, inputs, lb, ub, spec=spec, dt_s=dt_s, heading=heading,
+            discretization=discretization)
+    elif formulation == "bigm":
+        delta, wrap, products = _bigm_xy_rows(
+            milp, state, inputs, lb, ub, spec=spec, dt_s=dt_s, heading=heading,
+            discretization=discretization)
+    else:
+        raise ValueError(f"formulation must be 'hull' or 'bigm', got {formulation!r}")
+    _linear_rows(milp, state, inputs, dt_s=dt_s, discretization=discretization)
+    return VehicleVars(
+        kind="fixed_wing",
+        pos=state[:, 0:3],
+        vel=None,
+        ctrl=inputs,
+        effort=inputs,
+        extra={
+            "state": state,
+            "heading": state[:, 3],
+            "rates": state[:, 4:6],
+            "delta": delta,
+            "wrap": wrap,
+            "products": products,
+        },
+    )
+
+
+def _bigm_xy_rows(milp: Milp, state: IntArray, inputs: IntArray, lb: FloatArray,
+                  ub: FloatArray, *, spec: FixedWingSpec, dt_s: float, heading: PwaHeading,
+                  discretization: Discretization) -> tuple[IntArray, IntArray, IntArray]:
+    """The thesis' Big-M model of (4.9)-(4.12); returns ``(delta, wrap, products)``."""
+    n_steps = inputs.shape[0]
+    n_part = heading.n_partitions
+    bp = np.asarray(heading.breakpoints_rad, dtype=float)
+    m_sin, c_sin, m_cos, c_cos = heading.slopes_offsets()
+    s = spec.speed_m_s
     phi = state[:-1, 3]
     # Wrap binaries (4.12); a wrap is impossible when the heading box excludes it.
     w_ub = np.stack([ub[:-1, 3] >= math.pi, lb[:-1, 3] < -math.pi], axis=1).astype(float)
-    wrap = milp.add_vars((n_steps, 2), binary=True, ub=w_ub, name=f"{name}.wrap")
+    wrap = milp.add_vars((n_steps, 2), binary=True, ub=w_ub)
     need1 = w_ub[:, 0] > 0
     if np.any(need1):  # dphi1 = 1 <=> pi - phi <= 0
         milp.add_equivalence(wrap[need1, 0], phi[need1, None], -1.0, const=math.pi)
@@ -306,8 +367,7 @@ def add_fixed_wing(
     reach = (seg_hi >= np.maximum(lo_h, -math.pi)) & (seg_lo <= np.minimum(hi_h, math.pi))
     reach |= (w_ub[:, 0, None] > 0) & (seg_lo <= hi_h - _TWO_PI)
     reach |= (w_ub[:, 1, None] > 0) & (seg_hi >= lo_h + _TWO_PI)
-    delta = milp.add_vars((n_steps, n_part), binary=True, ub=reach.astype(float),
-                          name=f"{name}.delta")
+    delta = milp.add_vars((n_steps, n_part), binary=True, ub=reach.astype(float))
     milp.add_rows(delta, 1.0, lb=1.0, ub=1.0)
     rows_k, rows_i = np.nonzero(reach)
     # delta_i = 1 => phi~ - phi_u^i <= 0  and  phi_l^i - phi~ <= 0
@@ -337,6 +397,13 @@ def add_fixed_wing(
                             delta[kk, parts]]
             row_coef = np.r_[1.0, -1.0, -s * m_ax[parts], -s * dt_s * c_ax[parts]]
             milp.add_rows(row_idx, row_coef, lb=0.0, ub=0.0)
+    return delta, wrap, products
+
+
+def _linear_rows(milp: Milp, state: IntArray, inputs: IntArray, *, dt_s: float,
+                 discretization: Discretization) -> None:
+    """Rows of the partition-independent states z, phi, vz, omega."""
+    n_steps = inputs.shape[0]
     ones = np.ones(n_steps)
     if discretization == "exact":
         h2 = dt_s**2 / 2
@@ -354,21 +421,113 @@ def add_fixed_wing(
     for rate_i, u_i in ((4, 0), (5, 1)):
         milp.add_rows(np.stack([state[1:, rate_i], state[:-1, rate_i], inputs[:, u_i]], axis=1),
                       np.array([1.0, -1.0, -dt_s]), lb=0.0 * ones, ub=0.0 * ones)
-    return VehicleVars(
-        kind="fixed_wing",
-        pos=state[:, 0:3],
-        vel=None,
-        ctrl=inputs,
-        effort=inputs,
-        extra={
-            "state": state,
-            "heading": state[:, 3],
-            "rates": state[:, 4:6],
-            "delta": delta,
-            "wrap": wrap,
-            "products": products,
-        },
-    )
+
+
+def _padded(rows: list[tuple[list[int], list[float]]], filler: int) -> tuple[IntArray, FloatArray]:
+    """Ragged rows -> rectangular ``(idx, coefs)``; padding has coefficient 0 (dropped)."""
+    width = max(len(r[0]) for r in rows)
+    idx = np.full((len(rows), width), filler, dtype=np.int64)
+    cof = np.zeros((len(rows), width))
+    for n, (i, c) in enumerate(rows):
+        idx[n, : len(i)] = i
+        cof[n, : len(c)] = c
+    return idx, cof
+
+
+def _hull_xy_rows(milp: Milp, state: IntArray, inputs: IntArray, lb: FloatArray,
+                  ub: FloatArray, *, spec: FixedWingSpec, dt_s: float, heading: PwaHeading,
+                  discretization: Discretization) -> tuple[IntArray, IntArray, IntArray]:
+    """Convex-hull model of (4.9)-(4.12); returns ``(delta, wrap, lambda)``.
+
+    ``delta (N, n)`` and ``wrap (N, 2)`` are continuous aggregates of the copy
+    binaries; ``lambda (N, n)`` holds, per partition, the column of its
+    unshifted copy's heading share (``-1`` if that copy is unreachable).
+    """
+    n_steps = inputs.shape[0]
+    n_part = heading.n_partitions
+    bp = np.asarray(heading.breakpoints_rad, dtype=float)
+    m_sin, c_sin, m_cos, c_cos = heading.slopes_offsets()
+    s = spec.speed_m_s
+    exact = discretization == "exact"
+    uw_max = spec.uomega_max_rad_s2
+    # every (step, partition, shift) whose shifted partition meets the heading box
+    kk, ii, nn = [], [], []
+    for k in range(n_steps):
+        lo, hi = lb[k, 3], ub[k, 3]
+        for n in (-1, 0, 1):
+            for i in range(n_part):
+                if bp[i + 1] + _TWO_PI * n >= lo and bp[i] + _TWO_PI * n <= hi:
+                    kk.append(k)
+                    ii.append(i)
+                    nn.append(n)
+    k_j = np.asarray(kk, dtype=np.int64)
+    i_j = np.asarray(ii, dtype=np.int64)
+    n_j = np.asarray(nn, dtype=float)
+    if np.unique(k_j).size != n_steps:
+        raise ValueError("a heading range covers no partition (non-finite state?)")
+    nj = k_j.size
+    a = np.maximum(bp[i_j] + _TWO_PI * n_j, lb[k_j, 3])
+    b = np.minimum(bp[i_j + 1] + _TWO_PI * n_j, ub[k_j, 3])
+    dj = milp.add_vars(nj, binary=True)
+    lam = milp.add_vars(nj, lb=np.minimum(a, 0.0), ub=np.maximum(b, 0.0))
+    shares = [(lam, a, b, state[k_j, 3])]
+    q_coef = [dt_s]
+    if exact:
+        om_lo, om_hi = lb[k_j, 5], ub[k_j, 5]
+        om = milp.add_vars(nj, lb=np.minimum(om_lo, 0.0), ub=np.maximum(om_hi, 0.0))
+        uw = milp.add_vars(nj, lb=-uw_max, ub=uw_max)
+        shares += [(om, om_lo, om_hi, state[k_j, 5]),
+                   (uw, np.full(nj, -uw_max), np.full(nj, uw_max), inputs[k_j, 1])]
+        q_coef += [dt_s**2 / 2, dt_s**3 / 6]
+    ones = np.ones(nj)
+    for cols, lo_v, hi_v, _ in shares:  # lo delta <= share <= hi delta
+        pair = np.stack([cols, dj], axis=1)
+        milp.add_rows(pair, np.stack([ones, -lo_v], axis=1), lb=0.0)
+        milp.add_rows(pair, np.stack([ones, -hi_v], axis=1), ub=0.0)
+    by_step = [np.nonzero(k_j == k)[0] for k in range(n_steps)]
+    one_rows = [(dj[j].tolist(), [1.0] * j.size) for j in by_step]
+    idx, cof = _padded(one_rows, int(dj[0]))
+    milp.add_rows(idx, cof, lb=1.0, ub=1.0)  # (4.10)
+    for cols, _, _, total in shares:  # total = sum of the shares
+        rows = [([int(total[j[0]])] + cols[j].tolist(), [1.0] + [-1.0] * j.size)
+                for j in by_step]
+        idx, cof = _padded(rows, int(dj[0]))
+        milp.add_rows(idx, cof, lb=0.0, ub=0.0)
+    # aggregates: delta_i = sum of the copies of i; wrap = copies shifted by -+ 2 pi
+    delta = milp.add_vars((n_steps, n_part), lb=0.0, ub=1.0)
+    wrap = milp.add_vars((n_steps, 2), lb=0.0, ub=1.0)
+    agg = []
+    for k in range(n_steps):
+        j = by_step[k]
+        for i in range(n_part):
+            sel = dj[j[i_j[j] == i]]
+            agg.append(([int(delta[k, i])] + sel.tolist(), [1.0] + [-1.0] * sel.size))
+        for col, shift in ((0, 1.0), (1, -1.0)):
+            sel = dj[j[n_j[j] == shift]]
+            agg.append(([int(wrap[k, col])] + sel.tolist(), [1.0] + [-1.0] * sel.size))
+    idx, cof = _padded(agg, int(dj[0]))
+    milp.add_rows(idx, cof, lb=0.0, ub=0.0)
+    # (4.11) for x and y: x+ = x + s sum_j [m_j q_j + dt c_j delta_j]
+    for axis, m_ax, c_ax in ((0, m_cos, c_cos), (1, m_sin, c_sin)):
+        mj = m_ax[i_j]
+        cj = c_ax[i_j] - _TWO_PI * n_j * mj  # f(phi) = f(phi - 2 pi n) on a shifted copy
+        rows = []
+        for k in range(n_steps):
+            j = by_step[k]
+            ids = [int(state[k + 1, axis]), int(state[k, axis])]
+            cfs = [1.0, -1.0]
+            for (cols, _, _, _), qc in zip(shares, q_coef):
+                ids += cols[j].tolist()
+                cfs += (-s * qc * mj[j]).tolist()
+            ids += dj[j].tolist()
+            cfs += (-s * dt_s * cj[j]).tolist()
+            rows.append((ids, cfs))
+        idx, cof = _padded(rows, int(dj[0]))
+        milp.add_rows(idx, cof, lb=0.0, ub=0.0)
+    lam_out = np.full((n_steps, n_part), -1, dtype=np.int64)
+    zero = n_j == 0
+    lam_out[k_j[zero], i_j[zero]] = lam[zero]
+    return delta, wrap, lam_out
 
 
 @dataclass(frozen=True)
@@ -389,6 +548,7 @@ class FixedWing:
     spec: FixedWingSpec = field(default_factory=FixedWingSpec)
     discretization: Discretization = "exact"
     heading: PwaHeading = OPTIMAL_8
+    formulation: Formulation = "hull"
     kind: str = "fixed_wing"
 
     @property
@@ -407,4 +567,57 @@ class FixedWing:
         """See :func:`add_fixed_wing`."""
         return add_fixed_wing(milp, spec=self.spec, horizon=horizon, dt_s=dt_s, x0=x0,
                               discretization=self.discretization, heading=self.heading,
-                              pos_lb=pos_lb, pos_ub=pos_ub, name=self.kind)
+                              pos_lb=pos_lb, pos_ub=pos_ub, formulation=self.formulation,
+                              name=self.kind)
+
+
+def build_fixed_wing_pair_problem(
+    rng: np.random.Generator | None = None,
+    *,
+    horizon: int = 10,
+    dt_s: float = 1.0,
+    d_col_m: float = 20.0,
+    gap_m: float = 300.0,
+    offset_m: float = 12.0,
+    spec: FixedWingSpec | None = None,
+    n_d: int = 8,
+    waypoint_weight: float = 2.0,
+    effort_weight: float = 1.0,
+) -> SubsystemProblem:
+    """Two fixed-wings on a near head-on course with hard collision avoidance (sec. 4.6.1).
+
+    The two fly toward each other on parallel tracks ``offset_m`` apart
+    laterally (12 m by default, closer than ``d_col_m``: without avoidance
+    they would collide within the horizon), each following a waypoint beyond
+    the other's start (q1 J1, eq. 4.6), with the hard collision avoidance
+    (2.44-2.45) and an L1 control effort. An exactly head-on start is
+    infeasible for Table 3.1 limits at this range: in the ~8 s to the
+    encounter a wing can climb ~5 m and drift ~8 m sideways. ``rng``
+    perturbs the geometry (offset 10-18 m, headings +-2 deg, altitude
+    difference up to 3 m). For ``skyplume bench`` (key ``fixed_wing_pair``).
+
+    Returns:
+        The subsystem problem, ready to solve.
+    """
+    from agents.control.problem import SubsystemProblem
+    from agents.control.terms.collision import add_collision_avoidance
+    from agents.control.terms.effort import add_effort
+    from agents.control.terms.waypoints import add_waypoints
+
+    sp = spec or FixedWingSpec()
+    if rng is None:
+        off, dh1, dh2, dz = offset_m, 0.0, 0.0, 0.0
+    else:
+        off = float(rng.uniform(10.0, 18.0))
+        dh1, dh2 = (float(v) for v in rng.uniform(-math.radians(2), math.radians(2), 2))
+        dz = float(rng.uniform(-3.0, 3.0))
+    x1 = np.array([-gap_m / 2, 0.0, 50.0, dh1, 0.0, 0.0])
+    x2 = np.array([gap_m / 2, off, 50.0 + dz, math.pi + dh2, 0.0, 0.0])
+    model = cast("VehicleModel", FixedWing(spec=sp))
+    prob = SubsystemProblem.build([model, model], [x1, x2], horizon=horizon, dt_s=dt_s,
+                                  n_d=n_d)
+    wps = [np.array([gap_m, off, 50.0]), np.array([-gap_m, 0.0, 50.0 + dz])]
+    add_waypoints(prob, wps, weight=waypoint_weight)
+    add_collision_avoidance(prob, d_col_m=d_col_m, mode="hard")
+    add_effort(prob, weight=effort_weight)
+    return prob

@@ -12,6 +12,7 @@ from agents.control.dynamics import VehicleModel
 from agents.control.fixed_wing import (
     FixedWing,
     add_fixed_wing,
+    build_fixed_wing_pair_problem,
     pwa_matrices,
     simulate_nonlinear,
     simulate_pwa,
@@ -77,10 +78,14 @@ def test_nonlinear_step_straight_and_circle() -> None:
     np.testing.assert_allclose(x[-1, :2], [0.0, 0.0], atol=1e-6)
 
 
-def _solve_turn(phi0: float, sign: float, disc: str, n: int = 10):
+FORMS = ["hull", "bigm"]
+
+
+def _solve_turn(phi0: float, sign: float, disc: str, form: str = "hull", n: int = 10):
     m = Milp()
     x0 = [10.0, -5.0, 30.0, phi0, 0.0, sign * 0.1]
-    v = add_fixed_wing(m, spec=SPEC, horizon=n, dt_s=1.0, x0=x0, discretization=disc)
+    v = add_fixed_wing(m, spec=SPEC, horizon=n, dt_s=1.0, x0=x0, discretization=disc,  # type: ignore[arg-type]
+                       formulation=form)  # type: ignore[arg-type]
     m.add_cost(v.extra["heading"][-1:], [-sign])  # turn as hard as possible
     res = m.solve(time_limit_s=10.0)
     assert res.status == "optimal", res.message
@@ -88,10 +93,12 @@ def _solve_turn(phi0: float, sign: float, disc: str, n: int = 10):
     return m, v, res.x, x0
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("disc", ["exact", "euler"])
 @pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0), (0.3, 1.0)])
-def test_milp_prediction_equals_pwa_simulation(disc: str, phi0: float, sign: float) -> None:
-    m, v, x, x0 = _solve_turn(phi0, sign, disc)
+def test_milp_prediction_equals_pwa_simulation(disc: str, phi0: float, sign: float,
+                                               form: str) -> None:
+    m, v, x, x0 = _solve_turn(phi0, sign, disc, form)
     assert m.max_violation(x) < 1e-6
     states = x[v.extra["state"]]
     sim = simulate_pwa(SPEC, x0, x[v.ctrl], 1.0, discretization=disc)  # type: ignore[arg-type]
@@ -99,9 +106,10 @@ def test_milp_prediction_equals_pwa_simulation(disc: str, phi0: float, sign: flo
     np.testing.assert_allclose(wrap_heading(states[:, 3] - sim[:, 3]), 0.0, atol=1e-7)
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0)])
-def test_heading_wrap_across_pi(phi0: float, sign: float) -> None:
-    _, v, x, _ = _solve_turn(phi0, sign, "exact")
+def test_heading_wrap_across_pi(phi0: float, sign: float, form: str) -> None:
+    _, v, x, _ = _solve_turn(phi0, sign, "exact", form)
     phi = x[v.extra["heading"]][:-1]
     w = np.round(x[v.extra["wrap"]])
     # the unwrapped heading leaves [-pi, pi] and the wrap binaries follow (4.12)
@@ -113,9 +121,11 @@ def test_heading_wrap_across_pi(phi0: float, sign: float) -> None:
     assert np.all(wrapped <= math.pi + 1e-9)
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize(("phi0", "sign"), [(3.0, 1.0), (-3.0, -1.0), (0.3, 1.0)])
-def test_partition_selection_picks_the_partition_of_the_heading(phi0: float, sign: float) -> None:
-    _, v, x, _ = _solve_turn(phi0, sign, "exact")
+def test_partition_selection_picks_the_partition_of_the_heading(phi0: float, sign: float,
+                                                                form: str) -> None:
+    _, v, x, _ = _solve_turn(phi0, sign, "exact", form)
     delta = np.round(x[v.extra["delta"]])
     np.testing.assert_array_equal(delta.sum(axis=1), 1.0)  # (4.10)
     phi = x[v.extra["heading"]][:-1]
@@ -136,13 +146,19 @@ def test_model_size_and_protocol() -> None:
     assert vv.pos.shape == (4, 3)
     assert vv.ctrl.shape == (3, 2)
     assert vv.vel is None
-    assert m.num_integer == 3 * (8 + 2)
+    # hull: only the partitions (copies) the heading can reach get a binary; from
+    # phi = 0.5 at rest with |u_omega| <= 0.3 deg/s^2 the heading stays in partition 4
+    assert m.num_integer == 3
     lb, ub = m.bounds(vv.pos[0])
     np.testing.assert_array_equal(lb, [0, 0, 10])
     np.testing.assert_array_equal(ub, [0, 0, 10])
+    big = Milp()
+    FixedWing(spec=SPEC, formulation="bigm").add_to(big, horizon=3, dt_s=1.0,
+                                                    x0=[0, 0, 10, 0.5, 0, 0])
+    assert big.num_integer == 3 * (8 + 2)
     # A heading far from +-pi cannot wrap within 3 steps: wrap binaries fixed to 0.
-    wlb, wub = m.bounds(vv.extra["wrap"])
-    assert np.all(wub == 0)
+    wlb, wub = big.bounds(big.names["fixed_wing.state"][:-1, 3])
+    assert np.all(np.abs(wub) < np.pi)
 
 
 def test_thesis_table_can_be_used() -> None:
@@ -151,6 +167,22 @@ def test_thesis_table_can_be_used() -> None:
     y = model.step(x, [0, 0], 1.0)
     assert abs(y[0] - 18 * math.cos(1.0)) < 1.5
     assert abs(y[1] - 18 * math.sin(1.0)) < 1.5
+
+
+def test_head_on_pair_keeps_separation() -> None:
+    # a smaller instance than the bench's (N=10: ~13 s to optimality with HiGHS)
+    prob = build_fixed_wing_pair_problem(None, horizon=6, gap_m=200.0, offset_m=16.0)
+    res = prob.solve(time_limit_s=20.0)
+    assert res.status in ("optimal", "feasible"), res.message
+    assert res.x is not None
+    x = res.x
+    sims = [simulate_pwa(SPEC, x[v.extra["state"][0]], x[v.ctrl], 1.0) for v in prob.vehicles]
+    gap = np.linalg.norm(sims[0][:, :3] - sims[1][:, :3], axis=1)
+    assert gap.min() >= 20.0 - 1e-6  # the linearized distance never exceeds the true one
+    # without avoidance the straight tracks would pass 12 m apart
+    straight = [simulate_pwa(SPEC, x[v.extra["state"][0]], np.zeros((6, 2)), 1.0)
+                for v in prob.vehicles]
+    assert np.linalg.norm(straight[0][:, :3] - straight[1][:, :3], axis=1).min() < 20.0
 
 
 def test_too_long_horizon_rejected() -> None:
