@@ -448,8 +448,15 @@ def clamp_design_state(kind: str, spec: VehicleSpec, x: FloatArray,
     y[0:3] = np.clip(y[0:3], lo + 1e-3 * span, hi - 1e-3 * span)
     vlo, vhi = spec.velocity_bounds()
     y[3:6] = np.clip(y[3:6], 0.999 * vlo, 0.999 * vhi)
+    # the Euler step (3.31b) moves x^1 = x^0 + dt_m v^0: keep it inside the box
+    dt = settings.dt_m_s
+    lo_v = (lo + 1e-3 * span - y[0:3]) / dt
+    hi_v = (hi - 1e-3 * span - y[0:3]) / dt
     if kind == "fixed_wing":
         y[3] = math.remainder(float(x[3]), 2.0 * math.pi)
+        y[4] = float(np.clip(y[4], lo_v[2], hi_v[2]))
+    else:
+        y[3:6] = np.clip(y[3:6], lo_v, hi_v)
     return y
 
 
@@ -716,7 +723,7 @@ class Cascade:
                 continue  # older than what we hold (latest-value streams)
             tm.seqs[stream] = msg.seq
             if isinstance(msg, State):
-                if tm.state is None:
+                if tm.state is None or tm.state.seq < 0:  # first real message (not the seed)
                     events.append(Event(now_s, "teammate_heard", vid))
                 tm.state = msg
                 tm.heard_s = now_s

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pytest
@@ -141,7 +141,8 @@ def test_measurements_every_dt_m_and_estimate_from_everything_held() -> None:
     assert ests, "an estimate once 6 readings are held"
     # last update at t = 6: own 4 + b's 6 (b's 7th arrives at t = 7)
     assert ests[-1].n_measurements == 4 + 6 and len(c.store) == 4 + 7
-    assert ests[-1].ok and not np.allclose(ests[-1].theta, list(sc.initial_estimate.model_dump().values()))
+    theta0 = list(sc.initial_estimate.model_dump().values())
+    assert ests[-1].ok and not np.allclose(ests[-1].theta, theta0)
     own = [p for p in published if isinstance(p, Measurement)]
     assert [m.vehicle for m in own] == ["a"] * 4  # only own readings are re-published
     assert c.published_seqs()["measurement"] == 3
@@ -184,7 +185,8 @@ def test_nlp_failure_keeps_the_last_waypoints(monkeypatch: pytest.MonkeyPatch) -
         act = c.step(float(k), StepInputs(state=odo("a", float(k), (20.0, 20.0, 10.0))))
         kinds += [e.kind for e in act.events]
     assert "design_failed" in kinds
-    assert np.array_equal(c.waypoints, first)
+    now = c.waypoints
+    assert now is not None and np.array_equal(now, first)
     assert c.current_waypoint(8.0) is not None
 
 
@@ -196,7 +198,7 @@ class _FailingMpc:
     def step(self, own: Any, teammates: Any = (), checkpoints: Any = None, **_: Any) -> MpcCommand:
         self.calls += 1
         v, u, plan = safe_command(own.model, own.state, dt_s=1.0, horizon=5)
-        status = "fallback" if self.calls == 1 else "optimal"
+        status: Literal["fallback", "optimal"] = "fallback" if self.calls == 1 else "optimal"
         vel = v if status == "fallback" else np.array([1.0, 0.0, 0.0])
         return MpcCommand(vehicle_id=own.vehicle_id, status=status, reason="infeasible",
                           source="safe", velocity=vel, control=u, plan_m=plan)

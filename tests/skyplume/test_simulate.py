@@ -1,0 +1,95 @@
+"""End to end on loopback: real Zenoh sessions, a real world process and one agent process
+per vehicle (point-mass plant, short missions)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from skyplume.cli import main
+from skyplume.simulate.runner import SimulateOptions, edit_priorities, run_simulation
+
+sys.path.insert(0, str(Path(__file__).parent))
+from simulate_helpers import quad, small  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def _opts(tmp_path: Path, **kw: Any) -> SimulateOptions:
+    return SimulateOptions(timeout_s=150, log_dir=tmp_path / "logs", **kw)
+
+
+def test_bad_scenario_is_rejected_naming_the_field_before_anything_starts(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    doc = json.loads((Path(__file__).parents[2] / "scenarios" / "table41_both.json").read_text())
+    doc["vehicles"][1]["v_max"] = -3
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    out = tmp_path / "r.json"
+    rc = main(["simulate", str(bad), "--out", str(out), "--log-dir", str(tmp_path / "logs")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "vehicles.1.v_max" in err
+    assert not out.exists() and not (tmp_path / "logs").exists()  # nothing was started
+
+
+def test_agents_exchange_data_only_in_range(tmp_path: Path) -> None:
+    sc = small([quad("a", -50, -50), quad("b", -45, -45), quad("c", 450, 450)], duration=10,
+               comm={"range": 300})
+    r = run_simulation(sc, _opts(tmp_path))
+    n = r["measurements_per_vehicle"]
+    assert r["vehicles_lost"] == {}
+    assert r["measurements"] == 3 * 5  # t = 0, 2, ..., 8 (the tick at t = 10 ends the run)
+    # a and b hold each other's readings (the last ones may be in flight), c only its own
+    assert n["a"] >= 8 and n["b"] >= 8
+    assert n["c"] <= 5
+    heard = {(v, d) for v, _t, k, d in r["events"] if k == "teammate_heard"}
+    assert ("a", "b") in heard and ("b", "a") in heard
+    assert not any("c" in pair for pair in heard)
+
+
+def test_killed_agent_is_marked_lost_and_the_other_finishes(tmp_path: Path) -> None:
+    sc = small([quad("a", -50, -50), quad("b", -40, -40)], duration=14)
+    r = run_simulation(sc, _opts(tmp_path, kill=(("b", 4.0),)))
+    assert set(r["vehicles_lost"]) == {"b"}
+    assert 4.0 <= r["vehicles_lost"]["b"] <= 6.0
+    tr_a = r["trajectories"]["a"]
+    assert tr_a[-1][0] == pytest.approx(14.0)  # a flew to the end
+    assert r["trajectories"]["b"][-1][0] < 8.0  # b stopped being simulated
+    assert r["exits"]["world"] == 0 and r["exits"]["agent:a"] == 0
+    assert r["exits"]["agent:b"] == -9  # SIGKILL
+    assert any(v == "a" and k == "teammate_lost" and d == "b" for v, _t, k, d in r["events"])
+    assert r["rmse"][-1] is not None
+
+
+def test_checkpoint_priority_edit_changes_which_checkpoint_is_visited_next(
+        tmp_path: Path) -> None:
+    cps = [{"id": "west", "position": [-25, 0, 10], "penalty": 5},
+           {"id": "east", "position": [30, 0, 10], "penalty": 5}]
+    sc = small([quad("a", 0, 0)], duration=9, checkpoints=cps,
+               objectives={"waypoints": False, "checkpoints": True})
+    plain = run_simulation(sc, _opts(tmp_path / "plain"))
+    edited = run_simulation(sc, _opts(tmp_path / "edit",
+                                      edits=(edit_priorities(sc, 0.0, {"east": 30.0}),)))
+
+    def first(r: dict[str, Any]) -> str:
+        return str(min(r["first_visit"].items(), key=lambda kv: kv[1][0])[0])
+
+    assert first(plain) == "west"
+    assert first(edited) == "east"
+
+
+def test_seeded_fast_run_is_reproducible(tmp_path: Path) -> None:
+    sc = small([quad("a", -40, -40), quad("b", 40, 40)], duration=8,
+               mpc={"horizon": 6, "time_limit": 2.0})
+    r1 = run_simulation(sc, _opts(tmp_path / "1"))
+    r2 = run_simulation(sc, _opts(tmp_path / "2"))
+    assert r1["trajectories"] == r2["trajectories"]
+    assert r1["theta_hat"] == r2["theta_hat"]
+    assert r1["measurements"] == r2["measurements"] == 8
+    other = run_simulation(sc.model_copy(update={"seed": 8}), _opts(tmp_path / "3"))
+    assert other["theta_hat"] != r1["theta_hat"]  # the seed matters
