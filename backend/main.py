@@ -13,11 +13,13 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy import Engine
 from sqlalchemy.exc import DataError, IntegrityError, OperationalError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api.main import api_router
 from backend.core.config import Settings, get_settings
@@ -33,6 +35,7 @@ API_PREFIX = "/api"
 _DOTTED_MESSAGE = re.compile(r"^(?:Value error, )?([A-Za-z_][\w]*(?:\.[\w]+)*): (.+)$", re.S)
 
 
+_BODY_PARSE_ERROR = "There was an error parsing the body"
 _VEHICLE_TAGS = ("quadrotor", "fixed_wing")
 
 
@@ -59,6 +62,15 @@ def _install_handlers(app: FastAPI) -> None:
     async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
         errors = [_refine(dict(e)) for e in exc.errors()]
         return JSONResponse(status_code=422, content={"detail": jsonable_encoder(errors)})
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+        if exc.status_code == 400 and exc.detail == _BODY_PARSE_ERROR:
+            # Bytes that are not UTF-8 JSON: the same 422 FastAPI gives malformed JSON.
+            detail = [{"loc": ["body"], "msg": "body is not valid UTF-8 JSON",
+                       "type": "json_invalid"}]
+            return JSONResponse(status_code=422, content={"detail": detail})
+        return await http_exception_handler(request, exc)
 
     @app.exception_handler(ServiceError)
     async def _service(_: Request, exc: ServiceError) -> JSONResponse:

@@ -34,7 +34,8 @@ class CheckpointUpdate(BaseModel):
 
 class CheckpointPublic(BaseModel):
     id: str
-    position: tuple[float, float, float]
+    # A list, not a tuple: some OpenAPI tools mishandle prefixItems in responses.
+    position: list[float] = Field(min_length=3, max_length=3, description="ENU [m]")
     penalty: float
     priority: float
     version: int = Field(description="checkpoint-set version in which this one last changed")

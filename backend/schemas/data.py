@@ -72,4 +72,4 @@ class SequencePublic(PublicModel):
     first: int | None
     last: int | None
     missing: int
-    gaps: list[tuple[int, int]] = Field(description="missing inclusive ranges [from, to]")
+    gaps: list[list[int]] = Field(description="missing inclusive ranges [from, to]")

@@ -47,7 +47,7 @@ router = APIRouter(prefix="/missions/{mission_id}/checkpoints", tags=["checkpoin
 def checkpoint_public(cp: Checkpoint) -> CheckpointPublic:
     return CheckpointPublic(
         id=cp.checkpoint_id,
-        position=(cp.x, cp.y, cp.z),
+        position=[cp.x, cp.y, cp.z],
         penalty=cp.penalty,
         priority=cp.priority,
         version=cp.version,

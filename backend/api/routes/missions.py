@@ -182,5 +182,5 @@ def vehicle_sequence(
         first=summary.first,
         last=summary.last,
         missing=summary.missing,
-        gaps=list(summary.gaps),
+        gaps=[list(g) for g in summary.gaps],
     )
