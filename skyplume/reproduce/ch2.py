@@ -1,0 +1,245 @@
+"""Chapter 2 reproductions: Fig. 2.8 (MILP solve times) and Fig. 2.9 (CMOMMT A-metric).
+
+``fig2.8``: the CMOMMT subsystem MILP (sec. 2.5.1) for ``n = 1..5`` robots and
+``2 n`` targets, horizons N = 3 and 5, solved by HiGHS for ``--runs`` random
+states each (default 200, as the thesis), one thread, a per-solve time limit
+of 1 s. Writes ``fig2.8.png`` (boxplots) and ``fig2.8.json``.
+
+``fig2.9``: the CMOMMT simulation with the decentralized MPC and Parker's
+A-CMOMMT for robot/target ratios 1/4 (2 robots, 8 targets) and 1 (4 robots,
+4 targets) over work-area radii 1000..30000; ``--runs`` runs per point
+(default 3; the thesis used 250). Run ``i`` of a point uses the generator
+``default_rng([seed, ratio, radius, i])`` for both methods, so both see the
+same start and the same target motion. Writes ``fig2.9.png`` and ``fig2.9.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.control.cmommt import (
+    CmommtSettings,
+    build_cmommt_subsystem,
+    random_subsystem_state,
+    run_episode,
+)
+
+log = logging.getLogger(__name__)
+
+FIG28_SIZES = (1, 2, 3, 4, 5)
+FIG28_HORIZONS = (3, 5)
+FIG28_TIME_LIMIT_S = 1.0
+
+FIG29_RADII = (1000.0, 3000.0, 6000.0, 11000.0, 20000.0, 30000.0)
+FIG29_TEAMS = {"1/4": (2, 8), "1": (4, 4)}
+FIG29_STEPS = 150
+FIG29_RUNS = 3
+FIG29_LARGE_R = 22000.0
+"""The thesis compares the methods "for R_work > 22000"; we use the radii >= this."""
+
+
+def _bar(total: int, desc: str, disable: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="run", disable=disable, leave=False)
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    a = np.asarray(values, dtype=float)
+    return {
+        "median": float(np.median(a)),
+        "p25": float(np.percentile(a, 25)),
+        "p75": float(np.percentile(a, 75)),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(a.max()),
+        "mean": float(a.mean()),
+    }
+
+
+# ------------------------------------------------------------------ fig 2.8
+def fig2_8(args: argparse.Namespace) -> list[Path]:
+    """Solve-time boxplots of the CMOMMT MILP (Fig. 2.8)."""
+    runs = int(args.runs or 200)
+    out = Path(args.out)
+    base = CmommtSettings()
+    results: dict[str, Any] = {}
+    bar = _bar(runs * len(FIG28_SIZES) * len(FIG28_HORIZONS), "fig2.8", bool(args.no_progress))
+    for n_hor in FIG28_HORIZONS:
+        st = CmommtSettings(**{**asdict(base), "horizon": n_hor})
+        for n in FIG28_SIZES:
+            times: list[float] = []
+            builds: list[float] = []
+            limited = 0
+            statuses: dict[str, int] = {}
+            size: dict[str, int] = {}
+            for i in range(runs):
+                rng = np.random.default_rng([int(args.seed), n_hor, n, i])
+                rs, tp, tv = random_subsystem_state(n, 2 * n, st, rng)
+                t0 = time.perf_counter()
+                prob, _ = build_cmommt_subsystem(rs, tp, tv, settings=st, r_work=None)
+                builds.append(time.perf_counter() - t0)
+                res = prob.solve(time_limit_s=FIG28_TIME_LIMIT_S, threads=1)
+                times.append(res.solve_time_s)
+                statuses[res.status] = statuses.get(res.status, 0) + 1
+                limited += int(res.status in ("feasible", "no_solution"))
+                size = {"cols": prob.milp.num_cols, "rows": prob.milp.num_rows,
+                        "binaries": prob.milp.num_integer}
+                bar.update(1)
+            results[f"N{n_hor}_R{n}"] = {
+                "horizon": n_hor, "robots": n, "targets": 2 * n, "solve_time_s": times,
+                "stats": _stats(times), "build_stats": _stats(builds),
+                "hit_time_limit": limited, "statuses": statuses,
+                **size,
+            }
+    bar.close()
+    doc = {
+        "figure": "2.8",
+        "solver": "HiGHS (1 thread)",
+        "time_limit_s": FIG28_TIME_LIMIT_S,
+        "runs_per_box": runs,
+        "seed": int(args.seed),
+        "state": "robots uniform in an R3 x R3 square with speeds up to 200, targets uniform "
+                 "in the same square with speeds up to 150; model of sec. 2.5.1 without "
+                 "work area",
+        "settings": asdict(base),
+        "results": results,
+    }
+    json_path = out / "fig2.8.json"
+    json_path.write_text(json.dumps(doc, indent=1))
+    png_path = out / "fig2.8.png"
+    _plot_fig28(results, png_path)
+    return [png_path, json_path]
+
+
+def _plot_fig28(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(FIG28_HORIZONS), figsize=(10, 4), sharey=True)
+    for ax, n_hor in zip(axes, FIG28_HORIZONS):
+        data = [results[f"N{n_hor}_R{n}"]["solve_time_s"] for n in FIG28_SIZES]
+        ax.boxplot(data, tick_labels=[f"{n}/{2 * n}" for n in FIG28_SIZES])
+        ax.set_yscale("log")
+        ax.set_title(f"N = {n_hor}")
+        ax.set_xlabel("robots / targets in the subsystem")
+        ax.axhline(FIG28_TIME_LIMIT_S, color="r", ls=":", lw=1)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("HiGHS solve time [s]")
+    fig.suptitle("Fig. 2.8: CMOMMT MILP solve times (HiGHS, 1 thread; red: time limit)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ fig 2.9
+def _episode(task: tuple[str, str, int, int, float, int, int, int, int, int]) -> dict[str, Any]:
+    method, ratio, n_r, n_t, r_work, run, seed, steps, ri, wi = task
+    rng = np.random.default_rng([seed, ri, wi, run])
+    res = run_episode(method, n_robots=n_r, n_targets=n_t, r_work=r_work, steps=steps,
+                      settings=CmommtSettings(), rng=rng)
+    t = res.step_times_s
+    return {"method": method, "ratio": ratio, "r_work": r_work, "run": run,
+            "a_metric": res.a_metric, "fallbacks": res.fallbacks, "feasible": res.feasible,
+            "mpc_steps": len(t),
+            "step_time_median_s": float(np.median(t)) if t else 0.0,
+            "step_time_max_s": float(np.max(t)) if t else 0.0}
+
+
+def fig2_9(args: argparse.Namespace) -> list[Path]:
+    """A-metric of decentralized MPC vs A-CMOMMT over R_work (Fig. 2.9)."""
+    runs = int(args.runs or FIG29_RUNS)
+    out = Path(args.out)
+    tasks = [(m, ratio, n_r, n_t, r, i, int(args.seed), FIG29_STEPS, ri, wi)
+             for ri, (ratio, (n_r, n_t)) in enumerate(FIG29_TEAMS.items())
+             for wi, r in enumerate(FIG29_RADII) for i in range(runs)
+             for m in ("mpc", "acmommt")]
+    # the expensive MPC runs first so that the two workers stay busy to the end
+    tasks.sort(key=lambda t: (t[0] != "mpc", -t[2]))
+    workers = max(1, min(2, os.cpu_count() or 1))
+    bar = _bar(len(tasks), "fig2.9", bool(args.no_progress))
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for row in pool.map(_episode, tasks):
+            rows.append(row)
+            bar.update(1)
+    bar.close()
+    curves: dict[str, Any] = {}
+    for ratio, (n_r, n_t) in FIG29_TEAMS.items():
+        entry: dict[str, Any] = {"robots": n_r, "targets": n_t, "r_work": list(FIG29_RADII)}
+        for m in ("mpc", "acmommt"):
+            vals = [[r["a_metric"] for r in rows
+                     if r["method"] == m and r["ratio"] == ratio and r["r_work"] == w]
+                    for w in FIG29_RADII]
+            entry[m] = {"runs": vals, "mean": [float(np.mean(v)) for v in vals],
+                        "std": [float(np.std(v)) for v in vals]}
+        large = [i for i, w in enumerate(FIG29_RADII) if w >= FIG29_LARGE_R]
+        a_mpc = float(np.mean([entry["mpc"]["mean"][i] for i in large]))
+        a_ac = float(np.mean([entry["acmommt"]["mean"][i] for i in large]))
+        entry["large_r_work"] = {"radii": [FIG29_RADII[i] for i in large], "mpc": a_mpc,
+                                 "acmommt": a_ac,
+                                 "mpc_over_acmommt": a_mpc / a_ac - 1.0 if a_ac > 0 else math.nan}
+        mrows = [r for r in rows if r["method"] == "mpc" and r["ratio"] == ratio]
+        entry["mpc_steps"] = int(sum(r["mpc_steps"] for r in mrows))
+        entry["mpc_fallbacks"] = int(sum(r["fallbacks"] for r in mrows))
+        entry["mpc_time_limited"] = int(sum(r["feasible"] for r in mrows))
+        entry["mpc_step_time_max_s"] = float(max(r["step_time_max_s"] for r in mrows))
+        entry["mpc_step_time_median_s"] = float(np.median([r["step_time_median_s"]
+                                                           for r in mrows]))
+        curves[ratio] = entry
+    doc = {
+        "figure": "2.9",
+        "runs_per_point": runs,
+        "steps": FIG29_STEPS,
+        "seed": int(args.seed),
+        "settings": asdict(CmommtSettings()),
+        "thesis": {"runs_per_point": 250,
+                   "mpc_over_acmommt_large_r_work": {"1/4": 0.25, "1": 0.38},
+                   "mpc_ratio_1_large_r_work": 0.98},
+        "curves": curves,
+    }
+    json_path = out / "fig2.9.json"
+    json_path.write_text(json.dumps(doc, indent=1))
+    png_path = out / "fig2.9.png"
+    _plot_fig29(curves, runs, png_path)
+    return [png_path, json_path]
+
+
+def _plot_fig29(curves: dict[str, Any], runs: int, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    r = np.asarray(FIG29_RADII)
+    for ax, (ratio, entry) in zip(axes, curves.items()):
+        for m, label, color in (("mpc", "decentralized MPC", "C0"),
+                                ("acmommt", "A-CMOMMT (Parker)", "C1")):
+            mean = np.asarray(entry[m]["mean"])
+            std = np.asarray(entry[m]["std"])
+            ax.errorbar(r, mean, yerr=std, marker="o", color=color, capsize=3, label=label)
+            for w, vals in zip(r, entry[m]["runs"]):
+                ax.scatter(np.full(len(vals), w), vals, s=8, color=color, alpha=0.35)
+        ax.set_title(f"ratio {ratio}: {entry['robots']} robots, {entry['targets']} targets")
+        ax.set_xlabel("work-area radius R_work")
+        ax.grid(alpha=0.3)
+        ax.set_ylim(0, 1.05)
+    axes[0].set_ylabel("A-metric (mean +- std, dots: runs)")
+    axes[0].legend(loc="lower left")
+    fig.suptitle(f"Fig. 2.9: CMOMMT, {runs} runs per point, {FIG29_STEPS} steps of 1 s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

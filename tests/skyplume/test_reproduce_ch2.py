@@ -1,0 +1,51 @@
+"""``skyplume reproduce fig2.8`` / ``fig2.9`` on tiny settings (files and contents)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from skyplume.reproduce import FIGURES, ch2
+
+
+def _args(tmp_path: Path, runs: int) -> argparse.Namespace:
+    return argparse.Namespace(runs=runs, seed=0, out=tmp_path, no_progress=True, vehicles=None,
+                              seeds=None)
+
+
+def test_registered() -> None:
+    assert FIGURES["fig2.8"] == ("skyplume.reproduce.ch2", "fig2_8")
+    assert FIGURES["fig2.9"] == ("skyplume.reproduce.ch2", "fig2_9")
+
+
+def test_fig2_8_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ch2, "FIG28_SIZES", (1, 2))
+    paths = ch2.fig2_8(_args(tmp_path, 2))
+    assert [p.name for p in paths] == ["fig2.8.png", "fig2.8.json"]
+    doc = json.loads((tmp_path / "fig2.8.json").read_text())
+    res = doc["results"]
+    assert set(res) == {"N3_R1", "N3_R2", "N5_R1", "N5_R2"}
+    assert len(res["N5_R2"]["solve_time_s"]) == 2
+    # binaries: b (n x 2n x N) + s (2n x N) for steps 1..N
+    assert res["N5_R2"]["binaries"] == 2 * 4 * 5 + 4 * 5
+    assert sum(res["N3_R1"]["statuses"].values()) == 2
+    assert (tmp_path / "fig2.8.png").stat().st_size > 1000
+
+
+def test_fig2_9_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(ch2, "FIG29_RADII", (1000.0, 25000.0))
+    monkeypatch.setattr(ch2, "FIG29_TEAMS", {"1/4": (1, 4), "1": (2, 2)})
+    monkeypatch.setattr(ch2, "FIG29_STEPS", 4)
+    paths = ch2.fig2_9(_args(tmp_path, 1))
+    assert [p.name for p in paths] == ["fig2.9.png", "fig2.9.json"]
+    doc = json.loads((tmp_path / "fig2.9.json").read_text())
+    c = doc["curves"]["1"]
+    assert c["robots"] == 2 and len(c["mpc"]["mean"]) == 2
+    assert all(0.0 <= a <= 1.0 for a in c["mpc"]["mean"] + c["acmommt"]["mean"])
+    assert c["large_r_work"]["radii"] == [25000.0]
+    assert c["mpc_steps"] == 2 * 2 * 4  # robots x radii x steps
+    # everything starts in the 1000 x 1000 square: all observed in 4 steps
+    assert c["acmommt"]["mean"][0] == 1.0
