@@ -222,6 +222,7 @@ class AgentProcess:
         self._design_s: list[float] = []
         self._estimate_s: list[float] = []
         self._step_s: list[float] = []
+        self._step_cpu_s: list[float] = []
         self._neighbors: set[str] = set()
         self._history_at: dict[str, int] = {}
         self._pubs: dict[str, Publisher[Any]] = {
@@ -346,6 +347,7 @@ class AgentProcess:
                 log.error("%s: the world lists this vehicle as lost; ending", self.vid)
                 break
             t_step = self._timer()
+            cpu_step = time.thread_time()
             received = self._deliver(tick)
             self._handover(tick)
             state = self.port.get_state()
@@ -370,6 +372,7 @@ class AgentProcess:
                 self._estimate_s.append(actions.estimate_time_s)
             self._mpc_status[actions.mpc_status] += 1
             self._step_s.append(self._timer() - t_step)
+            self._step_cpu_s.append(time.thread_time() - cpu_step)
             self.port.ack(tick.seq, published=self.cascade.published_seqs(), done=actions.done)
             if actions.done and not done_published:
                 done_published = True
@@ -382,6 +385,7 @@ class AgentProcess:
         return AgentReport(
             vehicle=self.vid, t_s=now, steps=len(self._step_s), mpc_s=self._mpc_s,
             design_s=self._design_s, estimate_s=self._estimate_s, step_s=self._step_s,
+            step_cpu_s=self._step_cpu_s,
             mpc_status=dict(self._mpc_status), events=dict(self._events),
             n_measurements=len(self.cascade.store),
             theta_hat=tuple(float(x) for x in self.cascade.theta_hat),  # type: ignore[arg-type]

@@ -46,6 +46,8 @@ class AgentReport(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
         design_s: wall time of every design [s].
         estimate_s: wall time of every estimator update [s].
         step_s: wall time of every whole cascade step (incl. design) [s].
+        step_cpu_s: CPU time of the agent's main thread in every step [s]
+            (independent of how many processes share the cores).
         mpc_status: controller status -> count.
         events: event kind -> count.
         n_measurements: measurements held at the end (own and teammates').
@@ -60,6 +62,7 @@ class AgentReport(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     design_s: list[float]
     estimate_s: list[float]
     step_s: list[float]
+    step_cpu_s: list[float]
     mpc_status: dict[str, int]
     events: dict[str, int]
     n_measurements: int

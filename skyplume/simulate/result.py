@@ -209,6 +209,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     mpc_s = [x for r in col.reports.values() for x in r.mpc_s]
     design_s = [x for r in col.reports.values() for x in r.design_s]
     step_s = [x for r in col.reports.values() for x in r.step_s]
+    step_cpu_s = [x for r in col.reports.values() for x in r.step_cpu_s]
     duration = times[-1] - times[0] if len(times) > 1 else 0.0
     first_visit: dict[str, tuple[float, str]] = {}
     for t, v, c in visits:
@@ -227,6 +228,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
         "measurements": len(meas),
         "solve_time": {"mpc": _stats(mpc_s), "design": _stats(design_s)},
         "agent_step": _stats(step_s),
+        "agent_step_cpu": _stats(step_cpu_s),
         "trajectories": {v: [[t, *positions[v][t]] for t in times if t in positions[v]]
                          for v in vids},
         "realtime_factor": _finite(duration / col.wall_s) if col.wall_s > 0 else None,

@@ -1,0 +1,173 @@
+"""Bench section ``simulate`` (DESIGN.md 2.5): real-time factor, agent step scaling, Zenoh.
+
+* ``table41_rtf`` / ``table41_rtf_point_mass``: real-time factor (simulated s per
+  wall s, from the first to the last tick) of ``simulate --fast`` for
+  ``scenarios/table41_both.json`` -- world process and both agents as
+  separate processes over Zenoh -- with the rotorpy and the point-mass plant.
+* ``agent_step``: per-agent step time for 2, 5 and 10 quadrotors patrolling
+  (checkpoints, ``max_subsystem = 3``, point-mass plant): wall time
+  ``{median, p95, max}`` and the agent thread's CPU time (``cpu``), which does
+  not grow with the number of processes sharing the cores; decentralization
+  should keep the CPU time flat as the team grows.
+* ``zenoh``: message rate and latency of ``State`` messages between two peer
+  sessions through a router on loopback (registry keys and QoS).
+
+``--quick``: 6-s missions; the 2-vehicle scaling row is the point-mass
+Table 4.1 run (5 and 10 vehicles are left out); about 25 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from skyplume.bench import timing_stats
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _table41(duration: float | None) -> Any:
+    from agents.protocol.scenario import parse_scenario
+
+    doc = json.loads((SCENARIOS / "table41_both.json").read_text())
+    if duration is not None:
+        doc["duration"] = duration
+    return parse_scenario(doc)
+
+
+def _team(n: int, duration: float) -> Any:
+    from agents.protocol.scenario import parse_scenario
+
+    doc = json.loads((SCENARIOS / "patrol_10uav_20cp.json").read_text())
+    doc["vehicles"] = doc["vehicles"][:n]
+    doc["checkpoints"] = doc["checkpoints"][: 2 * n]
+    doc["duration"] = duration
+    doc["name"] = f"patrol-{n}uav"
+    return parse_scenario(doc)
+
+
+def _run(scenario: Any, plant: str | None) -> dict[str, Any]:
+    from skyplume.simulate.runner import SimulateOptions, run_simulation
+
+    return run_simulation(scenario, SimulateOptions(fast=True, plant=plant, timeout_s=3600))
+
+
+def zenoh_rate_latency(*, n_messages: int, n_pings: int) -> dict[str, Any]:
+    """Throughput and one-way latency (half the round trip) of State messages."""
+    from agents.protocol.keys import MissionKeys
+    from agents.protocol.messages import State
+    from agents.transport.zenoh_session import (
+        SessionConfig,
+        free_port,
+        loopback,
+        open_session,
+        publisher,
+        subscribe,
+    )
+
+    keys = MissionKeys("bench-zenoh")
+    router_ep = loopback(free_port())
+    router = open_session(SessionConfig(mode="router", listen=(router_ep,)))
+    a = open_session(SessionConfig(mode="peer", listen=(loopback(free_port()),),
+                                   connect=(router_ep,)))
+    b = open_session(SessionConfig(mode="peer", listen=(loopback(free_port()),),
+                                   connect=(router_ep,)))
+    try:
+        got = threading.Event()
+        count = [0]
+        last_seq = [-1]
+
+        def on_b(_k: str, m: State) -> None:
+            count[0] += 1
+            last_seq[0] = m.seq
+            got.set()
+
+        echo_pub = publisher(b, keys, "state", "pong")
+
+        def on_ping(_k: str, m: State) -> None:
+            echo_pub.put(State(vehicle="pong", seq=m.seq, t_s=m.t_s, kind="quadrotor",
+                               pos_enu_m=m.pos_enu_m, vel_enu_m_s=m.vel_enu_m_s))
+
+        sub_rate = subscribe(b, keys.state("uav0"), State, on_b)
+        sub_ping = subscribe(b, keys.state("ping"), State, on_ping)
+        pongs: dict[int, float] = {}
+        cond = threading.Condition()
+
+        def on_pong(_k: str, m: State) -> None:
+            with cond:
+                pongs[m.seq] = time.perf_counter()
+                cond.notify_all()
+
+        sub_pong = subscribe(a, keys.state("pong"), State, on_pong)
+        pub = publisher(a, keys, "state", "uav0")
+        ping = publisher(a, keys, "state", "ping")
+        time.sleep(1.0)  # routes established
+        msg = State(vehicle="uav0", seq=0, t_s=0.0, kind="quadrotor", pos_enu_m=(1.0, 2.0, 3.0),
+                    vel_enu_m_s=(0.0, 0.0, 0.0))
+        t0 = time.perf_counter()
+        for i in range(n_messages):
+            pub.put(State(vehicle="uav0", seq=i, t_s=float(i), kind="quadrotor",
+                          pos_enu_m=msg.pos_enu_m, vel_enu_m_s=msg.vel_enu_m_s))
+        deadline = time.monotonic() + 10.0
+        while last_seq[0] < n_messages - 1 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        rate_s = time.perf_counter() - t0
+        lat: list[float] = []
+        for i in range(n_pings):
+            ts = time.perf_counter()
+            ping.put(State(vehicle="ping", seq=i, t_s=0.0, kind="quadrotor",
+                           pos_enu_m=(0.0, 0.0, 0.0), vel_enu_m_s=(0.0, 0.0, 0.0)))
+            with cond:
+                cond.wait_for(lambda: i in pongs, timeout=2.0)  # noqa: B023
+            if i in pongs:
+                lat.append((pongs[i] - ts) / 2.0)
+        for sub in (sub_rate, sub_ping, sub_pong):
+            sub.close()
+        for p in (pub, ping, echo_pub):
+            p.close()
+        return {"msgs_per_s": count[0] / rate_s if rate_s > 0 else math.nan,
+                "delivered": count[0], "sent": n_messages,
+                "latency_s": timing_stats(lat) if lat else {},
+                "path": "peer -> router -> peer on loopback (State, JSON)"}
+    finally:
+        for sess in (a, b, router):
+            sess.close()
+
+
+def run(*, quick: bool, progress: bool) -> dict[str, Any]:
+    """The ``simulate`` section of BENCH.json."""
+    out: dict[str, Any] = {}
+    dur = 6.0 if quick else None
+    steps: dict[str, Any] = {}
+    for key, plant in (("table41_rtf", None), ("table41_rtf_point_mass", "point_mass")):
+        doc = _run(_table41(dur), plant)
+        out[key] = doc["realtime_factor"]
+        out[f"{key}_detail"] = {
+            "simulated_s": doc["times"][-1] if doc["times"] else 0.0, "wall_s": doc["wall_s"],
+            "mpc": doc["solve_time"]["mpc"], "design": doc["solve_time"]["design"],
+            "agent_step": doc["agent_step"], "agent_step_cpu": doc["agent_step_cpu"],
+            "plant": plant or "rotorpy"}
+        if quick and plant == "point_mass":  # quick: the 2-vehicle row is this run
+            steps["2"] = {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
+                          "mpc": doc["solve_time"]["mpc"], "scenario": "table41_both"}
+        if progress:
+            print(f"simulate {key}: RTF {doc['realtime_factor']:.2f}", flush=True)
+    for n in (() if quick else (2, 5, 10)):
+        doc = _run(_team(n, 20.0), "point_mass")
+        steps[str(n)] = {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
+                         "mpc": doc["solve_time"]["mpc"], "scenario": f"patrol_{n}uav"}
+        if progress:
+            print(f"simulate agent_step {n}: p95 {doc['agent_step']['p95']:.3f} s wall, "
+                  f"{doc['agent_step_cpu']['p95']:.3f} s cpu", flush=True)
+    out["agent_step"] = steps
+    out["zenoh"] = zenoh_rate_latency(n_messages=2000 if quick else 20000,
+                                      n_pings=100 if quick else 1000)
+    lat = out["zenoh"].get("latency_s", {})
+    if progress and lat:
+        print(f"simulate zenoh: {out['zenoh']['msgs_per_s']:.0f} msg/s, "
+              f"latency median {lat['median'] * 1e3:.2f} ms", flush=True)
+    return out
