@@ -13,6 +13,7 @@ from typing import Any
 
 SECTIONS: dict[str, tuple[str, str]] = {}
 SECTIONS["design"] = ("skyplume.bench.design", "run")
+SECTIONS["simulate"] = ("skyplume.bench.simulate", "run")
 SECTIONS["mpc"] = ("skyplume.bench.mpc", "run")
 
 
