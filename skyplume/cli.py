@@ -19,6 +19,8 @@ COMMANDS: dict[str, str] = {
     "bench": "skyplume.commands.bench",
     "agent": "skyplume.commands.agent",
     "simulate": "skyplume.commands.simulate",
+    "serve": "skyplume.commands.serve",
+    "token": "skyplume.commands.token",
 }
 
 

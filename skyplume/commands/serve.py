@@ -1,0 +1,81 @@
+"""``skyplume serve``: the mission service on http://127.0.0.1:8000 (what ``make run`` starts).
+
+Applies the database migrations, makes sure the demo mission (thesis Table 4.1)
+exists, then serves the REST API (``/api``, OpenAPI at ``/docs``) with uvicorn.
+The Zenoh router, the agent launcher and the viser scene arrive with the
+bridge; until then launching a mission answers 501.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+from skyplume.cli import CliError
+
+HELP = "run the mission service (REST API on 127.0.0.1:8000) with a demo mission"
+
+logger = logging.getLogger(__name__)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
+    p.add_argument("--database-url", default=None, help="overrides DATABASE_URL")
+    p.add_argument("--no-demo", action="store_true", help="do not create the demo mission")
+    p.add_argument("--log-level", default="info",
+                   choices=["critical", "error", "warning", "info", "debug"])
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+    from pydantic import ValidationError
+    from sqlalchemy import select
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from backend.core.config import Settings
+    from backend.db import migrate
+    from backend.db.engine import create_db_engine, make_session_factory
+    from backend.demo import ensure_demo_mission
+    from backend.main import create_app
+    from backend.models import ApiToken
+
+    if not 0 < args.port < 65536:
+        raise CliError("--port must be 1..65535")
+    try:
+        base = Settings()
+        settings = (base.model_copy(update={"database_url": args.database_url})
+                    if args.database_url else base)
+        if args.database_url:
+            Settings(database_url=args.database_url)  # validate the override
+    except ValidationError as exc:
+        raise CliError(str(exc.errors()[0]["msg"]).removeprefix("Value error, ")) from None
+    engine = create_db_engine(settings.database_url)
+    try:
+        migrate.upgrade(engine)
+        with make_session_factory(engine)() as db:
+            demo = None if args.no_demo else ensure_demo_mission(db)
+            has_operator = db.scalars(
+                select(ApiToken.id).where(ApiToken.role == "operator",
+                                          ApiToken.revoked_at.is_(None))
+            ).first() is not None
+    except SQLAlchemyError as exc:
+        engine.dispose()
+        raise CliError(f"database {settings.database_url}: {exc.__class__.__name__}") from None
+    except FileNotFoundError as exc:
+        engine.dispose()
+        raise CliError(f"demo scenario missing: {exc.filename} (use --no-demo)") from None
+
+    app = create_app(settings.model_copy(update={"migrate_on_start": False}), engine=engine)
+    url = f"http://{args.host}:{args.port}"
+    print(f"skyplume serve: {url}/api (docs {url}/docs), database {settings.backend_name}",
+          flush=True)
+    if demo is not None:
+        print(f"demo mission #{demo.id} {demo.name!r} ({demo.status})", flush=True)
+    if not has_operator and settings.bootstrap_token is None:
+        print("no operator token yet: skyplume token create --role operator", flush=True)
+    try:
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    finally:
+        engine.dispose()
+    return 0
