@@ -4,19 +4,38 @@ per vehicle (point-mass plant, short missions)."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from agents.protocol.scenario import Scenario, parse_scenario
 from skyplume.cli import main
 from skyplume.simulate.runner import SimulateOptions, edit_priorities, run_simulation
 
-sys.path.insert(0, str(Path(__file__).parent))
-from simulate_helpers import quad, small  # noqa: E402
-
 pytestmark = pytest.mark.slow
+
+
+def small(vehicles: list[dict[str, Any]], *, duration: float = 10.0, **over: Any) -> Scenario:
+    """A short point-mass mission (waypoints objective unless overridden)."""
+    doc: dict[str, Any] = {
+        "name": "e2e",
+        "domain": {"x": [-500, 500], "y": [-500, 500], "z": [0, 100]},
+        "duration": duration,
+        "seed": 7,
+        "puff_truth": {"Q": 1000, "Kx": 12, "x0": 2, "y0": 5, "z0": 0, "t0": -100},
+        "initial_estimate": {"Q": 700, "Kx": 20, "x0": 40, "y0": 25, "z0": 1e-12, "t0": -70},
+        "vehicles": vehicles,
+        "objectives": {"waypoints": True, "checkpoints": False},
+        "mpc": {"horizon": 6, "time_limit": 0.2},
+        "plant": "point_mass",
+    }
+    doc.update(over)
+    return parse_scenario(doc)
+
+
+def quad(vid: str, x: float, y: float, z: float = 10.0) -> dict[str, Any]:
+    return {"id": vid, "kind": "quadrotor", "start": [x, y, z], "v_max": 8, "u_max": 3}
 
 
 def _opts(tmp_path: Path, **kw: Any) -> SimulateOptions:
@@ -93,3 +112,16 @@ def test_seeded_fast_run_is_reproducible(tmp_path: Path) -> None:
     assert r1["measurements"] == r2["measurements"] == 8
     other = run_simulation(sc.model_copy(update={"seed": 8}), _opts(tmp_path / "3"))
     assert other["theta_hat"] != r1["theta_hat"]  # the seed matters
+
+
+def test_teammate_met_later_hands_over_what_was_missed(tmp_path: Path) -> None:
+    cps = [{"id": "mid", "position": [0, 0, 10], "penalty": 50}]
+    sc = small([quad("a", -90, 0), quad("b", 90, 0)], duration=16, checkpoints=cps,
+               objectives={"waypoints": False, "checkpoints": True}, comm={"range": 60})
+    r = run_simulation(sc, _opts(tmp_path))
+    met = [t for v, t, k, _d in r["events"] if v == "a" and k == "teammate_heard"]
+    assert met and met[0] >= 3.0  # out of range at the start
+    handed = [d for v, _t, k, d in r["events"] if v == "a" and k == "history"]
+    assert handed and "from b" in handed[0]
+    # a holds b's readings from before they met (not only the ones sent in range)
+    assert r["measurements_per_vehicle"]["a"] >= r["measurements"] - 2
