@@ -20,6 +20,9 @@ lint: $(STAMP)
 test: lint
 	$(VENV)/bin/pytest -n 2 -q
 
+run: $(STAMP)
+	$(VENV)/bin/skyplume serve
+
 bench: $(STAMP)
 	$(VENV)/bin/skyplume bench --out BENCH.json
 
