@@ -3,6 +3,8 @@
 * :mod:`agents.design.information` -- weighted sensitivities, information
   matrix (3.29) and its extension by future waypoints (3.30), normalized theta.
 * :mod:`agents.design.criteria` -- A/D/E criteria (numpy and CasADi).
+* :mod:`agents.design.guess` -- cheap candidate trajectories (initial guesses,
+  fallbacks) and the terminal braking condition.
 * :mod:`agents.design.problem` -- the waypoint design NLP (3.31):
   :func:`design_waypoints`, :class:`DesignSettings`, :class:`VehicleDesignInput`,
   :class:`DesignResult`.

@@ -52,16 +52,11 @@ def _safe_speed(dist: NDArray[np.float64], a: float | NDArray[np.float64], dt: f
     """Largest speed toward a wall at distance ``dist`` from the NEXT position from
     which the Euler model can still stop before the wall (inverse of
     :func:`braking_distance`; the set it defines is invariant under braking)."""
-    d = np.maximum(dist, 0.0) / dt
-    best = np.zeros_like(d)
-    # on the segment v in [m a, (m+1) a]: d/dt = (m+1) v - a m (m+1)/2
-    for m in range(64):
-        v = (d + a * m * (m + 1) / 2.0) / (m + 1)
-        inside = (v >= m * a) & (v <= (m + 1) * a)
-        best = np.where(inside, v, best)
-        if np.all(v < (m + 1) * a):
-            break
-    return best
+    d = np.maximum(dist, 0.0)
+    # breakpoints: braking_distance(m a) = dt a m (m+1) / 2; find the segment m, then
+    # solve d = dt ((m+1) v - a m (m+1)/2) on it
+    m = np.floor((np.sqrt(1.0 + 8.0 * d / (dt * a)) - 1.0) / 2.0)
+    return np.asarray((d / dt + a * m * (m + 1.0) / 2.0) / (m + 1.0))
 
 
 def terminal_rows(spec: VehicleSpec, dt: float) -> list[tuple[int, int, float]]:

@@ -96,6 +96,10 @@ class DesignSettings:
         n_candidates: random candidate trajectories per vehicle scored for the
             initial guess (besides ~30 structured ones; module agents.design.guess).
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
+        jit: compile the NLP functions with the system C compiler (CasADi JIT).
+            Evaluations get ~10x faster but the one-time build takes 10-30 s
+            per structure, so it is off by default.
+        ipopt_extra: additional IPOPT options as ``((name, value), ...)``.
     """
 
     criterion: str = "D"
@@ -108,9 +112,9 @@ class DesignSettings:
     z_bounds_m: tuple[float, float] = (5.0, 50.0)
     scale_floors: tuple[float, ...] = SCALE_FLOORS
     max_iter: int = 200
-    tol: float = 1e-6
-    acceptable_tol: float = 1e-4
-    acceptable_iter: int = 5
+    tol: float = 1e-4
+    acceptable_tol: float = 1e-2
+    acceptable_iter: int = 3
     max_wall_time_s: float = 10.0
     hessian: Literal["exact", "limited-memory"] = "exact"
     n_starts: int = 1

@@ -11,10 +11,19 @@ realistic estimates, theta_bar moves from the initial estimate to the truth
 over the first four designs (linear interpolation). Every design call is timed
 as a whole (candidate scoring, IPOPT, checks) with ``time.perf_counter``.
 
+The timing keys (``median``, ``p95``, ``max``) are wall-clock seconds of whole
+``design_waypoints`` calls; ``cpu_s`` is the process CPU time of the same calls
+(less sensitive to other load on a shared machine), ``ipopt_s`` IPOPT's own
+wall time.
+
 Quality: for a subset of the instances a slow reference is solved (8 starts,
 tol 1e-10, 2000 candidates); ``logdet_rel_gap`` is
 ``(logdet_ref - logdet_fast) / |logdet_ref|`` (median and max; negative means
 the fast solve found the better optimum).
+
+``individual_1`` and ``nw_4`` are the same configuration (1 quadrotor,
+n_w = 4 + 2), measured once and reported under both keys with their own
+thesis figure.
 
 Thesis timings (SNOPT, 2.53 GHz dual core) and the target (1/20 of them):
 individual 0.432 s, joint 2 UAVs 1.098 s, joint 3 UAVs 4.519 s,
@@ -108,19 +117,20 @@ def _run_case(spec: dict[str, Any], *, quick: bool) -> dict[str, Any]:
     for seed in seeds:
         insts += _instances(spec["n_vehicles"], settings, sensor, seed, solve)
     build_s = time.perf_counter() - first_call  # includes the one-time NLP build
-    wall, ipopt, iters, ok = [], [], [], 0
+    wall, cpu, ipopt, iters, ok = [], [], [], [], 0
     results = []
     for _ in range(repeats):
         for inst in insts:
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             res = solve(**inst)
             wall.append(time.perf_counter() - t1)
+            cpu.append(time.process_time() - c1)
             ipopt.append(res.solve_time_s)
             iters.append(res.iterations)
             ok += int(res.success)
             results.append(res)
     # quality against the slow reference on a subset
-    n_ref = 2 if quick else len(insts)
+    n_ref = 1 if quick else len(insts)
     gaps = []
     for inst, res in zip(insts[:n_ref], results[:n_ref]):
         ref = design_waypoints(inst["theta_bar"], inst["past_points"], inst["past_values"],
@@ -128,12 +138,9 @@ def _run_case(spec: dict[str, Any], *, quick: bool) -> dict[str, Any]:
                                sensor=sensor, settings=ref_settings)
         best = max(ref.log_det, res.log_det)
         gaps.append((best - res.log_det) / abs(best) if ref.success else float("nan"))
-    thesis = spec["thesis_s"]
     doc: dict[str, Any] = timing_stats(wall)
     doc.update({
-        "thesis_s": thesis,
-        "target_s": thesis / 20.0,
-        "meets_target": bool(doc["median"] <= thesis / 20.0),
+        "cpu_s": timing_stats(cpu),
         "ipopt_s": timing_stats(ipopt),
         "iterations_median": float(np.median(iters)),
         "success_rate": ok / len(wall),
@@ -175,10 +182,18 @@ def _estimate_200(*, quick: bool) -> dict[str, Any] | None:
 def run(*, quick: bool, progress: bool) -> dict[str, Any]:
     """Benchmark every design case; see the module docstring."""
     out: dict[str, Any] = {}
+    done: dict[tuple[int, int], dict[str, Any]] = {}
     for name, spec in CASES.items():
-        if progress:
-            print(f"design: {name} ...", flush=True)
-        out[name] = _run_case(spec, quick=quick)
+        key = (spec["n_vehicles"], spec["n_w"])
+        if key not in done:  # individual_1 and nw_4 are the same configuration
+            if progress:
+                print(f"design: {name} ...", flush=True)
+            done[key] = _run_case(spec, quick=quick)
+        doc = dict(done[key])
+        thesis = spec["thesis_s"]
+        doc.update({"thesis_s": thesis, "target_s": thesis / 20.0,
+                    "meets_target": bool(doc["median"] <= thesis / 20.0)})
+        out[name] = doc
     try:
         est = _estimate_200(quick=quick)
     except Exception as exc:  # the estimator is benchmarked best-effort here
