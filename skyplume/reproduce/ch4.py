@@ -24,6 +24,7 @@ import logging
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +85,13 @@ def run_variants(*, runs: int, seed: int, plant: str | None, progress: bool,
 
 
 def summarize(data: dict[str, Any]) -> dict[str, Any]:
-    """Mean / min / max curves per variant and end-of-run numbers."""
+    """Mean / min / max curves per variant and end-of-run numbers (NaN where no run has one)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns (early CRLB)
+        return _summarize(data)
+
+
+def _summarize(data: dict[str, Any]) -> dict[str, Any]:
     summary: dict[str, Any] = {}
     for variant, curves in data["variants"].items():
         t = np.asarray(curves[0]["times"], dtype=float)

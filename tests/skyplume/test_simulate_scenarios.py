@@ -68,3 +68,18 @@ def test_separation_counts_each_close_approach_once() -> None:
            "b": {0.0: (10, 0, 10), 1.0: (1, 0, 10), 2.0: (1.5, 0, 10), 3.0: (9, 0, 10)}}
     d, n = separations(times, pos, d_col_m=2.0)
     assert d == pytest.approx(1.0) and n == 1
+
+
+def test_ch4_summary_averages_runs_per_variant() -> None:
+    from skyplume.reproduce.ch4 import summarize
+
+    def run(r: list[float], pmax: list[float]) -> dict[str, object]:
+        return {"times": [0.0, 1.0], "rmse": r, "crlb_rmse": [None, 2.0], "penalty_max": pmax,
+                "penalty_mean": [1.0, 1.0], "min_separation": 3.0, "collisions": 0,
+                "realtime_factor": 2.0, "vehicles_lost": {}}
+
+    data = {"variants": {"both": [run([10.0, 4.0], [5.0, 7.0]), run([10.0, 2.0], [5.0, 9.0])]}}
+    s = summarize(data)["both"]
+    assert s["rmse_mean"] == [10.0, 3.0] and s["rmse_min"] == [10.0, 2.0]
+    assert s["penalty_max_mean"] == [5.0, 8.0] and s["final_rmse_mean"] == 3.0
+    assert s["time_avg_penalty_max"] == pytest.approx(6.5)
