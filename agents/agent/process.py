@@ -327,17 +327,27 @@ class AgentProcess:
             if n:
                 self._publish_event(Event(tick.t_s, "history", f"{n} measurements from {vid}"))
 
+    def _next_tick(self, prev: int) -> Tick | None:
+        """The next world tick; None when stopped or after ``tick_timeout_s`` without one."""
+        deadline = time.monotonic() + self.options.tick_timeout_s
+        while not self._stop.is_set():
+            try:
+                return self.port.wait_tick(prev, timeout_s=1.0)
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    log.error("%s: no tick from the world within %.0f s; giving up", self.vid,
+                              self.options.tick_timeout_s)
+                    return None
+        return None
+
     def run(self) -> AgentReport:
         """Fly the mission until the world's last tick (or :meth:`stop`)."""
         prev = -1
         now = 0.0
         done_published = False
         while not self._stop.is_set():
-            try:
-                tick = self.port.wait_tick(prev, timeout_s=self.options.tick_timeout_s)
-            except TimeoutError:
-                log.error("%s: no tick from the world within %.0f s; giving up", self.vid,
-                          self.options.tick_timeout_s)
+            tick = self._next_tick(prev)
+            if tick is None:
                 break
             prev = tick.seq
             now = tick.t_s

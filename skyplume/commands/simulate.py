@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from skyplume.cli import CliError
@@ -73,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
                            progress=not args.no_progress and sys.stderr.isatty(),
                            log_dir=args.log_dir, timeout_s=args.timeout,
                            verbose=bool(getattr(args, "verbose", False)))
+    def on_term(_sig: int, _frame: FrameType | None) -> None:
+        raise SystemExit(143)  # unwinds run_simulation: its supervisor stops the children
+
+    signal.signal(signal.SIGTERM, on_term)
     try:
         doc = run_simulation(scenario, opts)
     except (SimulationError, ValueError) as exc:

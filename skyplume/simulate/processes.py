@@ -75,6 +75,16 @@ def mission_table(mission: str, endpoint: str, vehicles: Sequence[str], *, fast:
     return table
 
 
+def _die_with_parent() -> None:
+    """Child side (Linux): get SIGTERM when the supervising process dies, even by SIGKILL,
+    so that no world or agent outlives its mission."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 @dataclass
 class _Running:
     spec: ProcessSpec
@@ -121,7 +131,7 @@ class Supervisor:
                 out = open(self.log_dir / f"{spec.name.replace(':', '_')}.log", "wb")  # noqa: SIM115
             proc = subprocess.Popen(spec.argv, env=env, stdout=out,
                                     stderr=subprocess.STDOUT if out else None,
-                                    start_new_session=True)
+                                    start_new_session=True, preexec_fn=_die_with_parent)
             self._running[spec.name] = _Running(spec, proc, time.monotonic(), out)
             log.info("started %s (pid %d)", spec.name, proc.pid)
 

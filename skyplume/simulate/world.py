@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
+import threading
 from types import FrameType
 
 
@@ -49,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
 
         def on_term(_sig: int, _frame: FrameType | None) -> None:
             wp.stop()
+            # finish the tick and close; never outlive the mission by more than a moment
+            threading.Timer(3.0, os._exit, (143,)).start()
 
         signal.signal(signal.SIGTERM, on_term)
         try:
