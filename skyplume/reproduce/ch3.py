@@ -120,15 +120,16 @@ def run_config(cfg: Config, run: int, *, seed: int, duration_s: float = 50.0) ->
     if cfg.kind == "design":
         return run_sequential(THETA_TRUE, THETA_INIT, _fleet(cfg), consts=consts, sensor=sensor,
                               rng=rng, settings=st)
-    kw = {"t_start_s": 100.0, "duration_s": duration_s, "dt_m_s": 2.0}
+    t0, dur, dt = 100.0, duration_s, 2.0
+    src = None
     if cfg.kind == "wavy":
-        pts, src = baselines.wavy_line(**kw), None
+        pts = baselines.wavy_line(t_start_s=t0, duration_s=dur, dt_m_s=dt)
     elif cfg.kind == "hilbert":
-        pts, src = baselines.hilbert_curve(**kw), None
+        pts = baselines.hilbert_curve(t_start_s=t0, duration_s=dur, dt_m_s=dt)
     elif cfg.kind == "grid4":
-        pts, src = baselines.grid4(**kw)
+        pts, src = baselines.grid4(t_start_s=t0, duration_s=dur, dt_m_s=dt)
     elif cfg.kind == "grid9":
-        pts, src = baselines.grid9(**kw)
+        pts, src = baselines.grid9(t_start_s=t0, duration_s=dur, dt_m_s=dt)
     else:
         raise ValueError(f"unknown config kind {cfg.kind!r}")
     return run_predefined(THETA_TRUE, THETA_INIT, pts, consts=consts, sensor=sensor, rng=rng,
@@ -341,7 +342,6 @@ def _plot_with_crlb_panel(spec: FigureSpec, doc: dict[str, Any],
     labels = list(doc["curves"])
     _rmse_axes(ax0, doc, labels, crlb=False)
     ax0.set_title("measured RMSE (mean, p25-p75 band)", fontsize=10)
-    ax0.legend(fontsize=9, loc="upper right")
     for j, label in enumerate(labels):
         cur = doc["curves"][label]
         c = np.array([np.nan if v is None else v for v in cur["crlb_median"]])
@@ -350,6 +350,7 @@ def _plot_with_crlb_panel(spec: FigureSpec, doc: dict[str, Any],
     ax1.set_xlabel("time t [s]")
     ax1.grid(True, which="both", alpha=0.3)
     ax1.set_title("Cramer-Rao RMSE of the same readings (median over runs)", fontsize=10)
+    ax1.legend(fontsize=9, loc="upper right")
     _ylim(ax0, doc, labels, crlb=True)
     fig.suptitle(spec.title, fontsize=11)
     _footer(fig, doc)
