@@ -181,6 +181,22 @@ def aggregate(results: list[SequentialResult]) -> dict[str, Any]:
     }
 
 
+def code_version() -> dict[str, Any]:
+    """Git commit of the checkout and whether agents/ or skyplume/ had local edits
+    (the figures depend on the design code, which may change between runs)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "agents", "skyplume"],
+                               cwd=root, capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": head or None, "dirty": bool(dirty.strip())}
+
+
 def _progress(total: int, desc: str, disable: bool) -> Any:
     from tqdm import tqdm
 
@@ -222,6 +238,7 @@ def _run_figure(spec: FigureSpec, args: argparse.Namespace,
         "seed": seed,
         "note": spec.note,
         "wall_time_s": wall,
+        "code_version": code_version(),
         "setup": {
             "theta_true": dict(zip(THETA_NAMES, THETA_TRUE.tolist())),
             "theta_init": dict(zip(THETA_NAMES, THETA_INIT.tolist())),
