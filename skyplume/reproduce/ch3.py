@@ -174,6 +174,10 @@ def aggregate(results: list[SequentialResult]) -> dict[str, Any]:
                                            np.median([r.theta_hat[-1] for r in results],
                                                      axis=0).tolist())),
         "readings_final": int(results[0].n_readings[-1]),
+        "readings_outside_domain": int(sum(
+            np.sum((np.abs(r.points[:, 0]) > 500.0 + 1e-6) | (np.abs(r.points[:, 1]) > 500.0 + 1e-6)
+                   | (r.points[:, 2] < 5.0 - 1e-6) | (r.points[:, 2] > 50.0 + 1e-6))
+            for r in results)),
         "design_times": results[0].design_times.tolist(),
         "design_solve_time_s": _stats(solve),
         "design_success_rate": float(np.mean(succ)) if succ else None,

@@ -26,6 +26,7 @@ def test_fig3_12_one_run_end_to_end(tmp_path: Path) -> None:
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     doc = json.loads(js.read_text())
     assert doc["runs"] == 1 and doc["default_runs"] == 50
+    assert set(doc["code_version"]) == {"commit", "dirty"}
     assert set(doc["curves"]) == {"individual (Option 1)", "joint (Option 2)"}
     for cur in doc["curves"].values():
         assert len(cur["times"]) == 26 and cur["times"][0] == 100.0 and cur["times"][-1] == 150.0
@@ -33,6 +34,7 @@ def test_fig3_12_one_run_end_to_end(tmp_path: Path) -> None:
         assert cur["rmse_mean"][-1] < cur["rmse_mean"][0]
         assert cur["design_times"] == [100.0, 108.0, 116.0, 124.0, 132.0, 140.0, 148.0]
         assert cur["readings_final"] == 52
+        assert cur["readings_outside_domain"] == 0
         assert cur["crlb_median"][-1] is not None and cur["crlb_median"][-1] > 0
     lines = cs.read_text().splitlines()
     assert lines[0].startswith("config,t,rmse_mean")
