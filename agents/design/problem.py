@@ -457,10 +457,14 @@ def _criterion_batch(mats: NDArray[np.float64], criterion: str) -> NDArray[np.fl
     with np.errstate(all="ignore"):
         if criterion == "D":
             return -np.asarray(log_det(mats), dtype=float).reshape(-1)
+        if criterion == "A":
+            try:
+                val = np.trace(np.linalg.inv(mats), axis1=1, axis2=2)
+            except np.linalg.LinAlgError:
+                val = np.full(mats.shape[0], np.inf)
+            return np.where(val > 0.0, val, np.inf)
         lam = np.linalg.eigvalsh(mats)
-        bad = lam[:, 0] <= 0.0
-        val = np.sum(1.0 / lam, axis=1) if criterion == "A" else 1.0 / lam[:, 0]
-        return np.where(bad, np.inf, val)
+        return np.where(lam[:, 0] > 0.0, 1.0 / lam[:, 0], np.inf)
 
 
 # ---------------------------------------------------------------------------
@@ -538,7 +542,7 @@ def design_waypoints(
         r = r.reshape(k, n, N_THETA)
         cand_x.append(xs)
         cand_u.append(us)
-        cand_info.append(np.einsum("kni,knj->kij", r, r))
+        cand_info.append(np.matmul(r.transpose(0, 2, 1), r))
         # infeasible guesses are used only if no feasible one exists
         cand_pen.append(np.where(violations(v.spec, xs, us, plo, phi, dt) <= _FEAS_TOL, 0.0, 1e6))
 
@@ -553,7 +557,7 @@ def design_waypoints(
             j = first if (i == 0 and first is not None) else int(best_for(i, m_acc)[0])
             chosen.append(j)
             m_acc = m_acc + cand_info[i][j]
-        if len(vs) > 1:  # one pass of coordinate descent over the vehicles
+        if len(vs) > 1 and first is None:  # one pass of coordinate descent
             for i in range(len(vs)):
                 m_oth = m_base + sum(cand_info[l][chosen[l]] for l in range(len(vs)) if l != i)
                 chosen[i] = int(best_for(i, m_oth)[0])
@@ -561,7 +565,8 @@ def design_waypoints(
 
     starts = [combine(None)]
     if settings.n_starts > 1:
-        for j in best_for(0, m_base):
+        # further starts: the next-best first vehicle's candidates, the others greedy
+        for j in best_for(0, m_base)[:4 * settings.n_starts]:
             if len(starts) >= settings.n_starts:
                 break
             combo = combine(int(j))
