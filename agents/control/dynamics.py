@@ -75,9 +75,15 @@ class VehicleVars:
 
 @runtime_checkable
 class VehicleModel(Protocol):
-    """A vehicle model the subsystem MPC can add to its MILP."""
+    """A vehicle model the subsystem MPC can add to its MILP.
 
-    kind: str
+    ``kind`` and ``dim`` are read-only, so frozen dataclasses implement it.
+    """
+
+    @property
+    def kind(self) -> str:
+        """Vehicle kind label (``"quadrotor"``, ``"fixed_wing"``)."""
+        ...
 
     @property
     def dim(self) -> int:

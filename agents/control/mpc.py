@@ -32,6 +32,7 @@ model building, heuristic and HiGHS.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import time
@@ -44,7 +45,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agents.control.distance import directions, lower_factor
-from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
+from agents.control.dynamics import (
+    DoubleIntegrator,
+    DoubleIntegratorSpec,
+    VehicleModel,
+    VehicleVars,
+)
 from agents.control.heuristic import (
     VisitPlan,
     brake_path,
@@ -87,6 +93,11 @@ class MpcSettings:
             heuristic and HiGHS together).
         collision: ``"hard"`` (2.44-2.45), ``"soft"`` (2.40-2.41) or ``"off"``.
         collision_weight: q_delta of a soft collision violation (per pair-step).
+        inter_sample: certify separation over whole segments between control
+            instants, not only at the instants (see
+            :func:`~agents.control.terms.collision.add_collision_avoidance`).
+        collision_margin_m: extra separation [m] at predicted steps for plant
+            noise and tracking error (e.g. :func:`noise_margin_m`).
         comm_range_m: communication range d_com [m] for the subsystem.
         delta_p: penalty increase per step Delta p (scaled by priority, 4.2).
         effort_weight: q_u of the L1 control effort (0: no term).
@@ -119,6 +130,8 @@ class MpcSettings:
     time_limit_s: float = 0.5
     collision: Literal["hard", "soft", "off"] = "hard"
     collision_weight: float = 1.0e4
+    inter_sample: bool = True
+    collision_margin_m: float = 0.5
     comm_range_m: float = 1000.0
     delta_p: float = 1.0
     effort_weight: float = 0.0
@@ -145,6 +158,8 @@ class MpcSettings:
             raise ValueError(f"time_limit_s must be >= 0, got {self.time_limit_s}")
         if self.collision not in ("hard", "soft", "off"):
             raise ValueError(f"collision must be hard/soft/off, got {self.collision!r}")
+        if not self.collision_margin_m >= 0:
+            raise ValueError(f"collision_margin_m must be >= 0, got {self.collision_margin_m}")
         if not self.d_check_m > self.visit_margin_m >= 0:
             raise ValueError("need d_check_m > visit_margin_m >= 0")
         for name in ("q1", "q2", "q3", "q4", "effort_weight", "collision_weight", "delta_p"):
@@ -212,7 +227,7 @@ def quadrotor(vehicle_id: str, position_m: ArrayLike, velocity_m_s: ArrayLike = 
                                                   dim=3), discretization=discretization)
     state = np.concatenate([np.asarray(position_m, float), np.asarray(velocity_m_s, float)])
     wp = None if waypoint_m is None else np.asarray(waypoint_m, dtype=float)
-    return VehicleView(vehicle_id, model, state, wp)  # type: ignore[arg-type]
+    return VehicleView(vehicle_id, model, state, wp)
 
 
 def select_subsystem(own: VehicleView, teammates: Sequence[VehicleView], *,
@@ -336,6 +351,79 @@ def safe_command(model: VehicleModel, state: ArrayLike, *, dt_s: float,
     return np.zeros(dim), np.zeros(n_u), np.repeat(x[None, :dim], horizon + 1, axis=0)
 
 
+def _teammate_box(tm: VehicleView, t: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    """Centre ``(T, dim)`` and half-width ``(T, dim)`` of the box a double-integrator
+    teammate can reach ``t`` seconds from its current state (coasting plus
+    ``u_max t^2 / 2`` per axis); ``None`` for other kinds."""
+    if not isinstance(tm.model, DoubleIntegrator):
+        return None
+    dim = tm.model.dim
+    x = np.asarray(tm.state, dtype=float)
+    c = x[None, :dim] + t[:, None] * x[None, dim:2 * dim]
+    hw = 0.5 * t[:, None] ** 2 * tm.model.spec.u_max[None, :]
+    return c, hw
+
+
+def first_step_clearance(model: VehicleModel, state: ArrayLike, control: ArrayLike,
+                         teammates: Sequence[VehicleView], *, dt_s: float,
+                         samples: int = 11) -> float:
+    """Smallest Euclidean distance [m], over ``t`` in ``[0, dt]``, between the own
+    double integrator applying ``control`` and every point a double-integrator
+    teammate can reach from its current state within ``t`` -- whatever that
+    teammate decides. ``inf`` if there is nothing to check (other kinds)."""
+    if not isinstance(model, DoubleIntegrator) or not teammates:
+        return math.inf
+    dim = model.dim
+    x = np.asarray(state, dtype=float)
+    u = np.clip(np.asarray(control, dtype=float), -model.spec.u_max, model.spec.u_max)
+    t = np.linspace(0.0, dt_s, samples)
+    p = x[None, :dim] + t[:, None] * x[None, dim:2 * dim] + 0.5 * t[:, None] ** 2 * u[None]
+    best = math.inf
+    for tm in teammates:
+        box = _teammate_box(tm, t)
+        if box is None or tm.model.dim != dim:
+            continue
+        c, hw = box
+        gap = np.maximum(np.abs(p - c) - hw, 0.0)
+        best = min(best, float(np.sqrt(np.sum(gap * gap, axis=1)).min()))
+    return best
+
+
+def evasive_control(model: DoubleIntegrator, state: ArrayLike,
+                    teammates: Sequence[VehicleView], *, dt_s: float
+                    ) -> tuple[FloatArray, float]:
+    """The input among braking and full acceleration along every axis
+    combination (26 in 3D) with the largest :func:`first_step_clearance`.
+
+    Returns:
+        ``(control, clearance [m])``.
+    """
+    dim = model.dim
+    x = np.asarray(state, dtype=float)
+    um = model.spec.u_max
+    cands = [np.clip(-x[dim:2 * dim] / dt_s, -um, um)]
+    for sgn in itertools.product((-1.0, 0.0, 1.0), repeat=dim):
+        if any(sgn):
+            cands.append(np.asarray(sgn) * um)
+    scores = [first_step_clearance(model, x, u, teammates, dt_s=dt_s) for u in cands]
+    n = int(np.argmax(scores))
+    return cands[n], float(scores[n])
+
+
+def _coast_plan(model: DoubleIntegrator, state: ArrayLike, u0: FloatArray, *, dt_s: float,
+                horizon: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(v^1, u^0, positions)`` for ``u0`` first, then braking to hover."""
+    dim = model.dim
+    x = np.asarray(state, dtype=float)
+    a, b = model.matrices(dt_s)
+    x1 = a @ x + b @ u0
+    v1 = np.clip(x1[dim:], -model.spec.v_max, model.spec.v_max)
+    x1 = np.concatenate([x1[:dim], v1])
+    _, _, rest = safe_command(model, x1, dt_s=dt_s, horizon=max(horizon - 1, 1))
+    plan = np.concatenate([x[None, :dim], rest[: horizon]], axis=0)
+    return v1, u0, plan
+
+
 def solve_fixed_lp(milp: Milp, cols: IntArray, vals: FloatArray, *, integer_cols: IntArray,
                    time_limit_s: float, threads: int = 1) -> FloatArray | None:
     """Solve the LP left when the integer columns ``cols`` are fixed to ``vals``.
@@ -452,7 +540,7 @@ class MpcController:
             prob, cpv, sep = self._build(team, checkpoints, extra_terms)
         except Exception as exc:  # noqa: BLE001 - nothing may raise into the loop
             self._log.warn("build", "MPC model build failed for %s: %s", own.vehicle_id, exc)
-            return self._fallback(own, ids, f"build error: {exc}", t0, t0)
+            return self._fallback(own, ids, f"build error: {exc}", t0, t0, team=team)
         t_build = self._clock()
         start: FloatArray | None = None
         start_visits: dict[str, list[tuple[int, int]]] = {}
@@ -480,13 +568,13 @@ class MpcController:
             source = "heuristic"
         if x is None:
             shifted = self._shifted_plan(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                         prob)
+                                         prob, team=team)
             if shifted is not None:
                 return shifted
             self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
                            res.status, res.message)
             return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                  res=res, prob=prob)
+                                  res=res, prob=prob, team=team)
         return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
                              start_visits if source == "heuristic" else None)
 
@@ -511,7 +599,9 @@ class MpcController:
         sep = None
         if st.collision != "off" and len(team) > 1:
             sep = add_collision_avoidance(prob, d_col_m=st.d_col_m, mode=st.collision,
-                                          weight=st.collision_weight)
+                                          weight=st.collision_weight,
+                                          inter_sample=st.inter_sample,
+                                          margin_m=st.collision_margin_m)
         if st.effort_weight > 0:
             add_effort(prob, weight=st.effort_weight)
         for term in extra_terms:
@@ -624,22 +714,24 @@ class MpcController:
                              [np.asarray(v.state, float)[:prob.dim] for v in team])
         fixed: dict[int, float] = {}
         positions: list[FloatArray] = []
-        rows: list[tuple[int, int, int, FloatArray]] = []
+        rows: list[tuple[IntArray, FloatArray, float]] = []
         trajs = None
+        xfull = np.zeros(prob.milp.num_cols)
         for _ in range(3):
             trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
                                      visits, follow, cp_pos, radius_m=cpv.radius_m,
                                      horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
                                      domain=(st.domain_lb_m, st.domain_ub_m),
                                      threads=st.threads, time_limit_s=st.lp_time_limit_s,
-                                     separations=rows,
-                                     d_col_m=st.d_col_m)
-            if trajs is None or sep is None or not sep.b_dir.size or st.collision == "soft":
+                                     separations=rows, full_vehicles=prob.vehicles)
+            if trajs is None:
+                break
+            _fill_trajectories(xfull, prob, trajs)
+            if sep is None or not sep.b_dir.size or st.collision == "soft":
                 break
             # trajectories planned apart may collide: separate the offending
-            # pair-steps along their best direction and plan again
-            new = _conflicts(prob, sep, np.stack([t["pos"] for t in trajs]),
-                             d_col_m=st.d_col_m)
+            # pair-segments along their best direction and plan again
+            new = _conflicts(sep, xfull)
             if not new:
                 break
             rows.extend(new)
@@ -658,8 +750,7 @@ class MpcController:
                     vals[v, c, k] = 1.0
         fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
         if sep is not None and sep.b_dir.size:
-            dirs = _collision_choice(prob, sep, np.stack(positions), d_col_m=st.d_col_m,
-                                     strict=True)
+            dirs = _collision_choice(sep, xfull, strict=True)
             if dirs is None:
                 return None, positions
             fixed.update(dirs)
@@ -707,8 +798,12 @@ class MpcController:
                     vals[v, c, k] = 1.0
         fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
         if sep is not None and sep.b_dir.size:
-            dirs = _collision_choice(prob, sep, np.stack(list(paths)),
-                                     d_col_m=self.settings.d_col_m, strict=False)
+            xg = np.zeros(milp.num_cols)
+            for vv, path in zip(prob.vehicles, paths):
+                xg[vv.pos] = path
+                if vv.vel is not None:  # straight legs: chord velocities, no input
+                    xg[vv.vel[:-1]] = np.diff(path, axis=0) / prob.dt_s
+            dirs = _collision_choice(sep, xg, strict=False)
             assert dirs is not None
             fixed.update(dirs)
         # any other integer column (extra terms, fixed-wing partitions): not fixed
@@ -775,15 +870,25 @@ class MpcController:
             rows=prob.milp.num_rows, cols=prob.milp.num_cols, binaries=n_bin)
 
     def _shifted_plan(self, own: VehicleView, ids: tuple[str, ...], why: str, t0: float,
-                      t_build: float, prob: SubsystemProblem) -> MpcCommand | None:
+                      t_build: float, prob: SubsystemProblem, *,
+                      team: Sequence[VehicleView] = ()) -> MpcCommand | None:
         """The previous plan's next move (a plan that existed and was feasible for
-        the predicted state), when this step's solve produced nothing."""
+        the predicted state), when this step's solve produced nothing -- unless
+        that move could come within ``d_col`` of what a teammate can reach
+        within the step from its *current* state (then ``None``: brake/evade)."""
         prev = self._prev
         if (prev is None or prev.controls is None or prev.velocities is None
                 or prev.plan_m is None):
             return None
         k = prev.age + 1
         if k >= prev.controls.shape[0]:
+            return None
+        st = self.settings
+        clear = first_step_clearance(own.model, own.state, prev.controls[k], team[1:],
+                                     dt_s=st.dt_s)
+        if clear < st.d_col_m:
+            self._log.warn("stale", "MPC for %s: the previous plan's next move is not clear "
+                           "of the teammates (%.2f m < d_col)", own.vehicle_id, clear)
             return None
         prev.age = k
         # later visits of the old plan are one step closer
@@ -804,10 +909,20 @@ class MpcController:
 
     def _fallback(self, own: VehicleView, ids: tuple[str, ...], reason: str, t0: float,
                   t_build: float, *, res: MilpResult | None = None,
-                  prob: SubsystemProblem | None = None) -> MpcCommand:
+                  prob: SubsystemProblem | None = None,
+                  team: Sequence[VehicleView] = ()) -> MpcCommand:
         st = self.settings
         self._prev = None
         vel, ctrl, plan = safe_command(own.model, own.state, dt_s=st.dt_s, horizon=st.horizon)
+        mates = [tm for tm in team if tm.vehicle_id != own.vehicle_id]
+        if mates and isinstance(own.model, DoubleIntegrator):
+            clear = first_step_clearance(own.model, own.state, ctrl, mates, dt_s=st.dt_s)
+            if clear < st.d_col_m + st.collision_margin_m:
+                ev, ev_clear = evasive_control(own.model, own.state, mates, dt_s=st.dt_s)
+                if ev_clear > clear:
+                    vel, ctrl, plan = _coast_plan(own.model, own.state, ev, dt_s=st.dt_s,
+                                                  horizon=st.horizon)
+                    reason = f"{reason}; evasive ({ev_clear:.2f} m clear)"
         t_end = self._clock()
         return MpcCommand(
             vehicle_id=own.vehicle_id, status="fallback", reason=reason, source="safe",
@@ -855,11 +970,13 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      domain: tuple[tuple[float, float, float] | None,
                                    tuple[float, float, float] | None],
                      threads: int, time_limit_s: float = 0.05,
-                     separations: Sequence[tuple[int, int, int, FloatArray]] = (),
-                     d_col_m: float = 0.0) -> list[dict[str, FloatArray]] | None:
+                     separations: Sequence[tuple[IntArray, FloatArray, float]] = (),
+                     full_vehicles: Sequence[VehicleVars] = ()
+                     ) -> list[dict[str, FloatArray]] | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
     columns per vehicle, coupled only by the given separation rows
-    ``g . (p_i^k - p_j^k) >= d_col`` for ``(i, j, k, g)`` in ``separations``).
+    ``cof . x[idx] >= rhs`` for ``(idx, cof, rhs)`` in ``separations``, whose
+    columns are those of ``full_vehicles``' pos/vel/ctrl in the full model).
 
     Rows: the vehicles' dynamics and, per planned visit ``(c, k)``, the
     linearized distance rows ``g . (p^k - c) <= r`` (the same test the full
@@ -889,8 +1006,22 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
         tgt[k_prev:] = cp_pos[fol] if fol >= 0 else np.asarray(state, float)[:vv.dim]
         m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-tgt[1:].ravel(), weight=1.0)
         out_vars.append(vv)
-    for i, j, k, gv in separations:
-        m.add_row(np.r_[out_vars[i].pos[k], out_vars[j].pos[k]], np.r_[gv, -gv], lb=d_col_m)
+    if separations:
+        top = max(int(max(np.max(c) for c in (v.pos, v.vel, v.ctrl) if c is not None))
+                  for v in full_vehicles)
+        colmap = np.full(top + 1, -1, np.int64)
+        for fv, ov in zip(full_vehicles, out_vars):
+            for key in ("pos", "vel", "ctrl"):
+                fc, oc = getattr(fv, key), getattr(ov, key)
+                if fc is not None and oc is not None:
+                    colmap[fc.ravel()] = oc.ravel()
+        for idx, cof, rhs in separations:
+            nz = cof != 0.0
+            cols = colmap[idx[nz]]
+            if np.any(cols < 0):
+                return None
+            # a little above the requirement, so the fixed LP is feasible too
+            m.add_row(cols, cof[nz], lb=rhs + 1e-6)
     res = m.solve(time_limit_s=time_limit_s, threads=threads)
     if res.status != "optimal" or res.x is None:
         return None
@@ -899,50 +1030,64 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
             for vv in out_vars]
 
 
-def _conflicts(prob: SubsystemProblem, sep: PairSeparation, positions: FloatArray, *,
-               d_col_m: float) -> list[tuple[int, int, int, FloatArray]]:
-    """Pair-steps with collision binaries whose best direction misses ``d_col``,
-    as ``(i, j, k, g_best)``."""
-    g = directions(prob.dim, prob.n_d)
+def _fill_trajectories(x: FloatArray, prob: SubsystemProblem,
+                       trajs: Sequence[dict[str, FloatArray]]) -> None:
+    """Write the trajectory LPs' pos/vel/ctrl into the full column vector ``x``."""
+    for vv, traj in zip(prob.vehicles, trajs):
+        x[vv.pos] = traj["pos"]
+        x[vv.ctrl] = traj["ctrl"]
+        if vv.vel is not None:
+            x[vv.vel] = traj["vel"]
+
+
+def _best_directions(sep: PairSeparation, x: FloatArray) -> tuple[IntArray, FloatArray]:
+    """Per pair-step the direction with the largest certificate slack at ``x``
+    (among those with binaries) and that slack (``-inf`` where none)."""
+    sl = np.where(sep.b_dir >= 0, sep.slack(x), -np.inf)
+    best = np.argmax(sl, axis=2)
+    return best, np.take_along_axis(sl, best[..., None], axis=2)[..., 0]
+
+
+def _conflicts(sep: PairSeparation, x: FloatArray, *, tol: float = 1e-7
+               ) -> list[tuple[IntArray, FloatArray, float]]:
+    """Separation rows ``(idx, cof, rhs)`` for the pair-steps whose best direction
+    misses its requirement at ``x``: every sample of that direction."""
+    assert sep.sample_idx is not None and sep.sample_cof is not None
+    assert sep.sample_rhs is not None
+    best, val = _best_directions(sep, x)
     out = []
-    for p, (i, j) in enumerate(sep.pairs):
-        r = positions[i, sep.steps] - positions[j, sep.steps]
-        proj = np.where(sep.b_dir[p] >= 0, r @ g.T, -np.inf)
-        best = np.argmax(proj, axis=1)
-        for kk in range(proj.shape[0]):
-            if np.isfinite(proj[kk, best[kk]]) and proj[kk, best[kk]] < d_col_m + 1e-6:
-                out.append((i, j, int(sep.steps[kk]), g[best[kk]].copy()))
+    for p, kk in zip(*np.nonzero(np.isfinite(val) & (val < -tol))):
+        gi = int(best[p, kk])
+        for smp in range(sep.sample_idx.shape[2]):
+            out.append((sep.sample_idx[p, kk, smp].copy(), sep.sample_cof[p, kk, gi, smp].copy(),
+                        float(sep.sample_rhs[p, kk, gi, smp])))
     return out
 
 
-def _collision_choice(prob: SubsystemProblem, sep: PairSeparation, positions: FloatArray, *,
-                      d_col_m: float, strict: bool) -> dict[int, float] | None:
-    """Values of the collision binaries for given trajectories ``(V, N + 1, dim)``.
+def _collision_choice(sep: PairSeparation, x: FloatArray, *, strict: bool,
+                      tol: float = 1e-7) -> dict[int, float] | None:
+    """Values of the collision binaries for the trajectory columns set in ``x``.
 
-    Per pair-step with binaries, the direction with the largest projected
-    separation gets ``b = 0``, the others 1. With ``strict``, ``None`` is
-    returned when that direction does not reach ``d_col`` (hard mode) --
-    the trajectories collide; soft mode then pays the violation binary.
+    Per pair-step with binaries, the direction with the largest certificate
+    slack gets ``b = 0``, the others 1. With ``strict``, ``None`` is returned
+    when that direction does not certify (hard mode) -- the trajectories
+    collide; soft mode then pays the violation binary.
     """
-    g = directions(prob.dim, prob.n_d)
     out: dict[int, float] = {}
     soft = bool(np.any(sep.b >= 0))
-    for p, (i, j) in enumerate(sep.pairs):
-        r = positions[i, sep.steps] - positions[j, sep.steps]  # (K, dim)
-        proj = r @ g.T
+    best, val = _best_directions(sep, x)
+    for p in range(len(sep.pairs)):
         bd = sep.b_dir[p]
         have = bd >= 0
-        proj = np.where(have, proj, -np.inf)
-        best = np.argmax(proj, axis=1)
         for kk in range(bd.shape[0]):
             if not have[kk].any():
                 continue
-            ok = proj[kk, best[kk]] >= d_col_m + 1e-6
+            ok = val[p, kk] >= -tol
             if strict and not ok and not (soft and sep.b[p, kk] >= 0):
                 return None
             violate = strict and not ok
             for gi in np.flatnonzero(have[kk]):
-                out[int(bd[kk, gi])] = 1.0 if (violate or gi != best[kk]) else 0.0
+                out[int(bd[kk, gi])] = 1.0 if (violate or gi != best[p, kk]) else 0.0
             if sep.b[p, kk] >= 0:
                 out[int(sep.b[p, kk])] = 1.0 if violate else 0.0
     return out

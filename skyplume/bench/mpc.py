@@ -90,7 +90,7 @@ def _fixed_wing_pair(steps: int) -> dict[str, Any]:
     cmds: list[MpcCommand] = []
     min_sep = math.inf
     for _ in range(steps):
-        views = [VehicleView(f"fw{i}", model, states[i].copy(), goals[i])  # type: ignore[arg-type]
+        views = [VehicleView(f"fw{i}", model, states[i].copy(), goals[i])
                  for i in range(2)]
         new = []
         for i in range(2):

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from agents.control.mpc import MpcController, MpcSettings, quadrotor
 from agents.control.terms.checkpoints import Checkpoints, advance_penalties
+from agents.control.terms.collision import noise_margin_m
 
 logger = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -54,18 +55,23 @@ TABLE41_PENALTIES: tuple[float, ...] = (20.0, 15.0, 10.0, 5.0, 0.0)
 V_MAX_M_S = 8.0
 U_MAX_M_S2 = 3.0
 DURATION_S = 150.0
+ACCEL_NOISE_M_S2 = 0.3
 
 
-def table41_settings(n_vehicles: int = 2, **overrides: Any) -> MpcSettings:
+def table41_settings(n_vehicles: int = 2, *, accel_noise_m_s2: float = ACCEL_NOISE_M_S2,
+                     **overrides: Any) -> MpcSettings:
     """MPC settings of Table 4.1 / DESIGN 2.2, checkpoints only, 100 ms budget.
 
     The subsystem holds every vehicle (``max_subsystem = n_vehicles``, at least
-    the DESIGN default 3), so the 4-vehicle case is the hardest MILP.
+    the DESIGN default 3), so the 4-vehicle case is the hardest MILP. The
+    collision margin is :func:`noise_margin_m` of the plant noise (4 sigma).
     """
     kw: dict[str, Any] = dict(dt_s=1.0, horizon=10, n_d=8, d_check_m=5.0, d_col_m=2.0,
                               q1=2.0, q2=1.0, q3=2000.0, q4=2000.0,
                               max_subsystem=max(3, n_vehicles), time_limit_s=0.1,
                               collision="hard", comm_range_m=1000.0, delta_p=1.0,
+                              inter_sample=True,
+                              collision_margin_m=noise_margin_m(accel_noise_m_s2, 1.0),
                               domain_lb_m=(-500.0, -500.0, 0.0),
                               domain_ub_m=(500.0, 500.0, 250.0))
     kw.update(overrides)
@@ -108,7 +114,7 @@ def run_patrol(
     seed: int = 0,
     settings: MpcSettings | None = None,
     duration_s: float = DURATION_S,
-    accel_noise_m_s2: float = 0.3,
+    accel_noise_m_s2: float = ACCEL_NOISE_M_S2,
     substeps: int = 10,
     waypoints_m: Sequence[Sequence[float]] | None = None,
     progress: Any = None,

@@ -30,6 +30,26 @@ direction can reach ``d_col`` (a collision the model cannot avoid) is skipped
 in hard mode -- adding it would only make the step infeasible -- and costs its
 constant penalty in soft mode. Constraints apply to steps ``1..N`` (step 0 is
 the measured state and cannot be changed).
+
+Between samples (``inter_sample=True``). Certifying the samples alone lets two
+vehicles swap sides within one step (seen in the 4-vehicle patrol: 8.7 m at
+both control instants, 1.4 m in between). In inter-sample mode a binary
+``b_gamma`` belongs to a *segment* ``[k-1, k]`` and certifies, with the same
+direction, the start, the end and -- for two exact double integrators, whose
+relative path is a quadratic in ``t`` -- the midpoint
+``p + dt/2 v + dt^2/8 u`` of the segment. All three samples must reach
+``d_col + m_gamma`` with the curvature margin
+``m_gamma = (dt/2)^2 / 8 * sum_a |g_a| (u_max,i + u_max,j)_a``: a quadratic
+through samples ``>= D + m`` spaced ``h`` apart stays ``>= D`` between them when
+``m >= max|q''| h^2 / 8``; ``g . r(t) >= d_col`` for all ``t`` then follows and
+``|r(t)| >= g . r(t)``. (For straight-line segments -- Euler models -- the
+start/end pair suffices by convexity; other kinds get that too.) A segment that
+no direction can certify as a whole (the measured pair is already closer than
+``d_col + m``) falls back to its midpoint and end, then to its end alone. ``margin_m`` adds a further
+distance at predicted samples for plant noise and tracking errors.
+
+Domination pruning is done on the sample expressions jointly: a direction is
+dropped only if *one* other direction beats it at every sample on the box.
 """
 
 from __future__ import annotations
@@ -40,15 +60,17 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from agents.control.distance import directions, dominated_directions
+from agents.control.distance import directions
+from agents.control.dynamics import DoubleIntegrator
 from agents.control.problem import SubsystemProblem
 
 logger = logging.getLogger(__name__)
 
 TERM = "collision"
 IntArray = NDArray[np.int64]
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -57,11 +79,22 @@ class PairSeparation:
 
     Attributes:
         pairs: vehicle index pairs, length P.
-        steps: horizon steps, shape ``(K,)``.
+        steps: horizon steps, shape ``(K,)``. With ``interval`` the entry ``s``
+            stands for the whole segment ``[s - 1, s]``.
         b_dir: direction binaries, shape ``(P, K, n_dir)``; -1 where none was needed.
         b: per pair-step binaries (soft mode), shape ``(P, K)``; -1 where none.
         safe: ``(P, K)`` pair-steps proved separated by bounds alone.
         unavoidable: ``(P, K)`` pair-steps where the condition cannot be met.
+        interval: whether each binary certifies a whole segment (inter-sample
+            mode) rather than the sample ``s`` alone.
+        sample_idx: columns of every sample expression, shape ``(P, K, S, W)``
+            (padded with column 0 and coefficient 0); ``None`` for terms that
+            do not record them (connectivity).
+        sample_cof: coefficients, shape ``(P, K, G, S, W)``.
+        sample_rhs: required value of each sample expression, ``(P, K, G, S)``:
+            ``b_gamma = 0`` implies ``cof . x[idx] >= rhs`` for every sample.
+        relaxed: ``(P, K)`` segments certified only at their midpoint and end
+            (or end), because no direction could certify them as a whole.
     """
 
     pairs: list[tuple[int, int]]
@@ -70,6 +103,21 @@ class PairSeparation:
     b: IntArray
     safe: NDArray[np.bool_]
     unavoidable: NDArray[np.bool_]
+    interval: bool = False
+    sample_idx: IntArray | None = None
+    sample_cof: FloatArray | None = None
+    sample_rhs: FloatArray | None = None
+    relaxed: NDArray[np.bool_] | None = None
+
+    def slack(self, x: ArrayLike) -> FloatArray:
+        """Per pair-step and direction ``min_samples (cof . x[idx] - rhs)``, shape
+        ``(P, K, G)``: ``>= 0`` where direction ``gamma`` certifies the pair-step
+        at the column vector ``x`` (only the sample columns need to be set)."""
+        if self.sample_idx is None or self.sample_cof is None or self.sample_rhs is None:
+            raise ValueError("this PairSeparation has no sample expressions")
+        xv = np.asarray(x, dtype=float)
+        val = np.einsum("pkgsw,pksw->pkgs", self.sample_cof, xv[self.sample_idx])
+        return np.min(val - self.sample_rhs, axis=3)
 
 
 def pair_difference(
@@ -87,6 +135,92 @@ def pair_difference(
     return idx, cof
 
 
+def _is_exact_di(problem: SubsystemProblem, v: int) -> bool:
+    model = problem.models[v]
+    return (isinstance(model, DoubleIntegrator) and model.discretization == "exact"
+            and problem.vehicles[v].vel is not None)
+
+
+def _accel_bound(problem: SubsystemProblem, v: int) -> FloatArray:
+    """Largest |u| per axis of vehicle ``v`` over the horizon (from column bounds)."""
+    lo, hi = problem.milp.bounds(problem.vehicles[v].ctrl)
+    return np.max(np.maximum(np.abs(lo), np.abs(hi)), axis=0)
+
+
+def _sample_rows(problem: SubsystemProblem, prs: Sequence[tuple[int, int]], ks: IntArray,
+                 g: FloatArray, *, d_col_m: float, margin_m: float, interval: bool
+                 ) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Sample expressions of every pair-step (see :class:`PairSeparation`).
+
+    Samples per segment ``[s - 1, s]`` (``interval``): the end ``s``, the start
+    ``s - 1`` and, for two exact double integrators, the midpoint
+    ``p + dt/2 v + dt^2/8 u`` of both. Without ``interval``: the sample ``s``.
+    """
+    ng, dim = g.shape
+    dt = problem.dt_s
+    n_s = 3 if interval else 1
+    w = 6 * dim
+    p, k = len(prs), ks.size
+    idx = np.zeros((p, k, n_s, w), dtype=np.int64)
+    cof = np.zeros((p, k, ng, n_s, w))
+    rhs = np.full((p, k, ng, n_s), -np.inf)
+    gg = np.concatenate([g, -g], axis=1)  # (G, 2 dim)
+    for q, (i, j) in enumerate(prs):
+        vi, vj = problem.vehicles[i], problem.vehicles[j]
+        # sample 0: end of the segment (or the step itself)
+        idx[q, :, 0, :2 * dim] = np.concatenate([vi.pos[ks], vj.pos[ks]], axis=1)
+        cof[q, :, :, 0, :2 * dim] = gg[None]
+        base = d_col_m + margin_m
+        if not interval:
+            rhs[q, :, :, 0] = base
+            continue
+        curv = np.zeros(ng)
+        mid = _is_exact_di(problem, i) and _is_exact_di(problem, j)
+        if mid:
+            # a quadratic through three samples >= D + m stays >= D between them
+            # when m >= max|q''| (dt/2)^2 / 8, q'' = g . (u_i - u_j)
+            ub = _accel_bound(problem, i) + _accel_bound(problem, j)
+            curv = (0.5 * dt) ** 2 / 8.0 * (np.abs(g) @ ub)
+        rhs[q, :, :, 0] = base + curv[None]
+        # sample 1: start of the segment; the measured state (step 0) gets no margin
+        s0 = ks - 1
+        idx[q, :, 1, :2 * dim] = np.concatenate([vi.pos[s0], vj.pos[s0]], axis=1)
+        cof[q, :, :, 1, :2 * dim] = gg[None]
+        rhs[q, :, :, 1] = np.where(s0[:, None] >= 1, base, d_col_m) + curv[None]
+        if mid:
+            assert vi.vel is not None and vj.vel is not None
+            idx[q, :, 2] = np.concatenate([vi.pos[s0], vi.vel[s0], vi.ctrl[s0],
+                                           vj.pos[s0], vj.vel[s0], vj.ctrl[s0]], axis=1)
+            sc = np.array([1.0, 0.5 * dt, dt * dt / 8.0])
+            ci = np.concatenate([sc[n] * g for n in range(3)], axis=1)  # (G, 3 dim)
+            cof[q, :, :, 2] = np.concatenate([ci, -ci], axis=1)[None]
+            rhs[q, :, :, 2] = base + curv[None]
+        else:
+            # no midpoint: repeat the end sample (straight segments, linear in t)
+            idx[q, :, 2] = idx[q, :, 0]
+            cof[q, :, :, 2] = cof[q, :, :, 0]
+            rhs[q, :, :, 2] = rhs[q, :, :, 0]
+    return idx, cof, rhs
+
+
+def _dominated(lo_x: FloatArray, hi_x: FloatArray, cof: FloatArray, rhs: FloatArray,
+               tol: float = 1e-9) -> NDArray[np.bool_]:
+    """Directions whose certificate implies another's at every point of the box.
+
+    ``cof`` ``(R, G, S, W)``, ``rhs`` ``(R, G, S)``, column bounds ``(R, S, W)``.
+    Direction ``i`` is dropped when one direction ``j`` has, for every sample,
+    ``(cof_j - cof_i) . x - (rhs_j - rhs_i) > tol`` on the whole box (then ``j``
+    certifies wherever ``i`` does; strict, hence acyclic).
+    """
+    r, ng, n_s, w = cof.shape
+    diff = cof[:, None, :, :, :] - cof[:, :, None, :, :]  # [r, i, j] = cof_j - cof_i
+    mn = (np.einsum("rijsw,rsw->rijs", np.maximum(diff, 0.0), lo_x)
+          + np.einsum("rijsw,rsw->rijs", np.minimum(diff, 0.0), hi_x))
+    mn = mn - (rhs[:, None, :, :] - rhs[:, :, None, :])
+    better = np.all(mn > tol, axis=3)  # (R, i, j)
+    return np.any(better, axis=2)
+
+
 def add_collision_avoidance(
     problem: SubsystemProblem,
     *,
@@ -97,6 +231,8 @@ def add_collision_avoidance(
     pairs: Sequence[tuple[int, int]] | None = None,
     steps: Sequence[int] | None = None,
     prune: bool = True,
+    inter_sample: bool = False,
+    margin_m: float = 0.0,
 ) -> PairSeparation:
     """Keep every vehicle pair at least ``d_col_m`` apart at each predicted step.
 
@@ -111,6 +247,12 @@ def add_collision_avoidance(
         prune: give no binary to a direction that another direction beats at
             every point of the reachable boxes (it can only certify when that
             one does too); the feasible positions are unchanged.
+        inter_sample: certify whole segments ``[k - 1, k]``: one direction per
+            segment must separate its start, end and (exact double
+            integrators) midpoint by ``d_col`` plus the curvature margin, so the
+            continuous relative path keeps ``d_col`` between the samples too.
+        margin_m: extra separation [m] required at predicted samples (plant
+            noise, tracking error); not at the measured step 0.
 
     Returns:
         The :class:`PairSeparation` binaries.
@@ -119,32 +261,54 @@ def add_collision_avoidance(
         raise ValueError(f"d_col_m must be > 0, got {d_col_m}")
     if mode not in ("hard", "soft"):
         raise ValueError(f"mode must be 'hard' or 'soft', got {mode!r}")
+    if margin_m < 0:
+        raise ValueError(f"margin_m must be >= 0, got {margin_m}")
     nd = problem.n_d if n_d is None else n_d
     prs = problem.pairs() if pairs is None else list(pairs)
     ks = np.arange(1, problem.horizon + 1) if steps is None else np.asarray(steps, np.int64)
-    ng = directions(problem.dim, nd).shape[0]
+    if ks.size and (ks.min() < 1 or ks.max() > problem.horizon):
+        raise ValueError("steps must lie in 1..N")
+    g = directions(problem.dim, nd)
+    ng = g.shape[0]
     p, k = len(prs), ks.size
     empty_b = np.full((p, k), -1, dtype=np.int64)
     if p == 0 or k == 0:
         res = PairSeparation(prs, ks, np.full((p, k, ng), -1, np.int64), empty_b,
-                             np.zeros((p, k), bool), np.zeros((p, k), bool))
+                             np.zeros((p, k), bool), np.zeros((p, k), bool), inter_sample)
         problem.record(TERM, "separation", res)
         return res
     milp = problem.milp
-    idx4, cof4 = pair_difference(problem, prs, ks, nd)
-    w = idx4.shape[-1]
-    idx = idx4.reshape(-1, w)
-    cof = cof4.reshape(-1, w)
-    lo, hi = milp.expr_bounds(idx, cof)
-    lo = lo.reshape(p, k, ng)
-    hi = hi.reshape(p, k, ng)
-    safe = np.any(lo >= d_col_m, axis=2)
-    possible = (hi >= d_col_m) & ~safe[:, :, None]
+    s_idx, s_cof, s_rhs = _sample_rows(problem, prs, ks, g, d_col_m=d_col_m,
+                                       margin_m=margin_m, interval=inter_sample)
+    n_s, w = s_idx.shape[2], s_idx.shape[3]
+    # interval bounds of every sample expression minus its requirement
+    idx_f = np.broadcast_to(s_idx[:, :, None], (p, k, ng, n_s, w)).reshape(-1, w)
+    lo, hi = milp.expr_bounds(idx_f, s_cof.reshape(-1, w), -s_rhs.reshape(-1))
+    lo = lo.reshape(p, k, ng, n_s)
+    hi = hi.reshape(p, k, ng, n_s)
+    safe = np.any(np.all(lo >= 0.0, axis=3), axis=2)
+    possible = np.all(hi >= 0.0, axis=3) & ~safe[:, :, None]
+    relaxed = np.zeros((p, k), dtype=bool)
+    if inter_sample:
+        # a segment no direction can certify as a whole: the measured pair is
+        # already closer than d_col + m (step 0 cannot change) -> certify the
+        # midpoint and end; if even that is impossible, the end sample alone
+        for drop in ((1,), (1, 2)):
+            fall = ~safe & ~np.any(possible, axis=2)
+            if not np.any(fall):
+                break
+            for smp in drop:
+                s_cof[fall, :, smp] = s_cof[fall][:, :, 0]
+                s_idx[fall, smp] = s_idx[fall][:, 0]
+                s_rhs[fall, :, smp] = s_rhs[fall][:, :, 0]
+                lo[fall, :, smp] = lo[fall][:, :, 0]
+                hi[fall, :, smp] = hi[fall][:, :, 0]
+            possible[fall] = np.all(hi[fall] >= 0.0, axis=2)
+            relaxed |= fall
     if prune:
-        # a direction beaten by another everywhere in the boxes certifies nothing more
-        g_row = cof4[0, 0]
-        x_lo, x_hi = milp.bounds(idx4[:, :, 0, :].reshape(p * k, w))
-        dom = dominated_directions(x_lo, x_hi, g_row, np.zeros((p * k, ng)))
+        xl, xh = milp.bounds(s_idx.reshape(p * k, n_s, w))
+        dom = _dominated(xl, xh, s_cof.reshape(p * k, ng, n_s, w),
+                         s_rhs.reshape(p * k, ng, n_s))
         possible &= ~dom.reshape(p, k, ng)
     unavoidable = ~safe & ~np.any(possible, axis=2)
     if np.any(unavoidable):
@@ -154,9 +318,24 @@ def add_collision_avoidance(
     b = empty_b.copy()
     if n_b:
         b_dir[possible] = milp.add_vars(n_b, binary=True)
-        flat = possible.reshape(-1)
-        # b_gamma = 0  =>  d_col - g.r <= 0
-        milp.add_implication(b_dir.reshape(-1)[flat], idx[flat], -cof[flat], d_col_m, when=0)
+        # b_gamma = 0  =>  rhs - cof . x <= 0 for every sample (rows that always
+        # hold on the box are skipped by add_implication)
+        bsel = np.repeat(b_dir[possible], n_s)
+        isel = np.broadcast_to(s_idx[:, :, None], (p, k, ng, n_s, w))[possible].reshape(-1, w)
+        csel = s_cof[possible].reshape(-1, w)
+        rsel = s_rhs[possible].reshape(-1)
+        keep = np.ones(bsel.size, dtype=bool)
+        if n_s > 1:
+            # drop duplicate samples (no midpoint / end-only fallback)
+            dup = np.zeros((n_b, n_s), dtype=bool)
+            cs = s_cof[possible]
+            ii = np.broadcast_to(s_idx[:, :, None], (p, k, ng, n_s, w))[possible]
+            for a in range(1, n_s):
+                for c in range(a):
+                    dup[:, a] |= (np.all(cs[:, a] == cs[:, c], axis=1)
+                                  & np.all(ii[:, a] == ii[:, c], axis=1))
+            keep = ~dup.reshape(-1)
+        milp.add_implication(bsel[keep], isel[keep], -csel[keep], rsel[keep], when=0)
         active = np.any(possible, axis=2)  # (P, K) pair-steps needing a disjunction
         bd = b_dir[active]  # (R, G)
         msk = possible[active]
@@ -176,6 +355,24 @@ def add_collision_avoidance(
     if mode == "soft" and np.any(unavoidable):
         problem.add_objective(TERM, np.empty(0, np.int64), np.empty(0),
                               const=float(weight) * float(unavoidable.sum()))
-    res = PairSeparation(prs, ks, b_dir, b, safe, unavoidable)
+    if np.any(relaxed):
+        logger.debug("collision: %d segments certified at midpoint/end only", int(relaxed.sum()))
+    res = PairSeparation(prs, ks, b_dir, b, safe, unavoidable, inter_sample,
+                         s_idx, s_cof, s_rhs, relaxed)
     problem.record(TERM, "separation", res)
     return res
+
+
+def noise_margin_m(accel_noise_m_s2: float, dt_s: float, *, k_sigma: float = 4.0) -> float:
+    """Separation margin [m] for a per-axis Gaussian acceleration disturbance.
+
+    A disturbance ``n ~ N(0, sigma^2)`` per axis, constant over one control
+    step, moves a vehicle by ``n dt^2 / 2`` from its plan by the next control
+    instant (then the plan restarts from the measured state, so errors do not
+    accumulate). Along a unit direction the relative error of two vehicles has
+    standard deviation ``sqrt(2) sigma dt^2 / 2``; the margin is ``k_sigma`` of
+    those.
+    """
+    if accel_noise_m_s2 < 0 or dt_s <= 0 or k_sigma < 0:
+        raise ValueError("need accel_noise_m_s2 >= 0, dt_s > 0, k_sigma >= 0")
+    return float(k_sigma * np.sqrt(2.0) * accel_noise_m_s2 * dt_s * dt_s / 2.0)

@@ -8,7 +8,7 @@ import pytest
 from agents.control.distance import add_distance, directions, linear_distance
 from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec
 from agents.control.problem import SubsystemProblem
-from agents.control.terms.collision import add_collision_avoidance
+from agents.control.terms.collision import PairSeparation, add_collision_avoidance
 from agents.control.terms.effort import add_effort
 
 D_COL = 5.0
@@ -159,3 +159,124 @@ def test_head_on_without_avoidance_collides() -> None:
         # also check the segment between samples (straight-line crossing)
         sep = min(sep, float(np.linalg.norm(xa[:2] - xb[:2])))
     assert sep < D_COL
+
+
+# ------------------------------------------------------------ between samples
+def _fixed_inputs_pair(xa: np.ndarray, xb: np.ndarray, ua: np.ndarray, ub: np.ndarray, *,
+                       inter_sample: bool, horizon: int = 1
+                       ) -> tuple[PairSeparation, str]:
+    dim = xa.size // 2
+    m = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    prob = SubsystemProblem.build([m, m], [xa, xb], horizon=horizon, dt_s=1.0)
+    sep = add_collision_avoidance(prob, d_col_m=D_COL, inter_sample=inter_sample)
+    for v, u in zip(prob.vehicles, (ua, ub)):
+        prob.milp.set_bounds(v.ctrl, lb=u, ub=u)
+    return sep, prob.solve(time_limit_s=5.0).status
+
+
+def _continuous_min_distance(xa: np.ndarray, xb: np.ndarray, ua: np.ndarray, ub: np.ndarray,
+                             horizon: int, n: int = 200) -> float:
+    """Exact-discretization plant (constant input per step), sampled finely."""
+    dim = xa.size // 2
+    best = np.inf
+    a, b = xa.copy(), xb.copy()
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    for k in range(horizon):
+        pa = a[:dim] + t * a[dim:] + 0.5 * t * t * ua[k]
+        pb = b[:dim] + t * b[dim:] + 0.5 * t * t * ub[k]
+        best = min(best, float(np.linalg.norm(pa - pb, axis=1).min()))
+        a = np.r_[a[:dim] + a[dim:] + 0.5 * ua[k], a[dim:] + ua[k]]
+        b = np.r_[b[:dim] + b[dim:] + 0.5 * ub[k], b[dim:] + ub[k]]
+    return best
+
+
+def test_swap_between_samples_is_caught() -> None:
+    """Two vehicles passing each other within one step are 8.1 m / 6.9 m apart
+    at the samples but 4.5 m < d_col in between: the sample-only model accepts
+    the coasting inputs, the inter-sample one does not (it could sidestep)."""
+    xa = np.array([0.0, 0.0, 6.0, -1.0])
+    xb = np.array([6.0, -5.5, -6.0, 1.0])
+    zero = np.zeros(2)
+    assert _continuous_min_distance(xa, xb, zero[None], zero[None], 1) < 4.6
+    _, status = _fixed_inputs_pair(xa, xb, zero, zero, inter_sample=False)
+    assert status == "optimal"
+    _, status = _fixed_inputs_pair(xa, xb, zero, zero, inter_sample=True)
+    assert status == "infeasible"
+    # the same motion offset sideways by 2 m is fine for both
+    xb2 = xb + np.array([0.0, -2.0, 0.0, 0.0])
+    _, status = _fixed_inputs_pair(xa, xb2, zero, zero, inter_sample=True)
+    assert status == "optimal"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_inter_sample_feasible_implies_continuous_separation(dim: int) -> None:
+    """Random relative states and inputs: whenever the inter-sample model accepts
+    them and no segment had to be relaxed (a pair already too close at the
+    measured state), the continuous relative path keeps d_col (checked on 200
+    points per step); the sample-only model accepts some that do not."""
+    rng = np.random.default_rng(10 + dim)
+    horizon = 2
+    accepted = sample_only_bad = 0
+    for _ in range(120):
+        xa = np.r_[np.zeros(dim), rng.uniform(-6, 6, dim)]
+        xb = np.r_[rng.uniform(-12, 12, dim), rng.uniform(-6, 6, dim)]
+        ua = rng.uniform(-3, 3, (horizon, dim))
+        ub = rng.uniform(-3, 3, (horizon, dim))
+        true_min = _continuous_min_distance(xa, xb, ua, ub, horizon)
+        sep, st_int = _fixed_inputs_pair(xa, xb, ua, ub, inter_sample=True, horizon=horizon)
+        assert sep.relaxed is not None
+        if st_int == "optimal" and not sep.relaxed.any():
+            accepted += 1
+            assert true_min >= D_COL - 1e-6, (xa, xb, ua, ub, true_min)
+        _, st_smp = _fixed_inputs_pair(xa, xb, ua, ub, inter_sample=False, horizon=horizon)
+        if st_smp == "optimal" and true_min < D_COL:
+            sample_only_bad += 1
+    assert accepted >= 10
+    assert sample_only_bad >= 1
+
+
+def test_inter_sample_margin_and_noise_margin() -> None:
+    from agents.control.terms.collision import noise_margin_m
+
+    assert noise_margin_m(0.3, 1.0) == pytest.approx(4 * np.sqrt(2) * 0.3 / 2)
+    assert noise_margin_m(0.0, 1.0) == 0.0
+    with pytest.raises(ValueError):
+        noise_margin_m(-1.0, 1.0)
+    # 2D, parallel tracks 5.4 m apart: fine without a margin, not with 0.5 m
+    xa = np.array([0.0, 0.0, 1.0, 0.0])
+    xb = np.array([0.0, 5.4, 1.0, 0.0])
+    zero = np.zeros(2)
+    for margin, want in [(0.0, "optimal"), (0.5, "infeasible")]:
+        m = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=2))
+        prob = SubsystemProblem.build([m, m], [xa, xb], horizon=1, dt_s=1.0)
+        add_collision_avoidance(prob, d_col_m=D_COL, inter_sample=True, margin_m=margin)
+        for v in prob.vehicles:
+            prob.milp.set_bounds(v.ctrl, lb=zero, ub=zero)
+        assert prob.solve(time_limit_s=5.0).status == want
+
+
+def test_inter_sample_head_on_keeps_d_col_between_samples() -> None:
+    """Closed loop as in the head-on test, but checked on the continuous path."""
+    dim = 2
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    xa = np.zeros(2 * dim)
+    xb = np.zeros(2 * dim)
+    xb[0] = 40.0
+    goals = (xb[:dim].copy(), xa[:dim].copy())
+    sep = np.inf
+    for _ in range(16):
+        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=6, dt_s=1.0)
+        for v, g in zip(prob.vehicles, goals):
+            add_distance(prob.milp, v.pos[1:], g, n_d=8, cost=1.0)
+        add_effort(prob, weight=0.1)
+        add_collision_avoidance(prob, d_col_m=D_COL, inter_sample=True)
+        res = prob.solve(time_limit_s=30.0, mip_rel_gap=1e-3)
+        assert res.ok and res.x is not None, res.message
+        ua = prob.controls(res.x, 0)[:1]
+        ub = prob.controls(res.x, 1)[:1]
+        sep = min(sep, _continuous_min_distance(xa, xb, ua, ub, 1))
+        p, v = prob.positions(res.x), prob.velocities(res.x)
+        xa = np.concatenate([p[0, 1], v[0, 1]])
+        xb = np.concatenate([p[1, 1], v[1, 1]])
+    assert np.linalg.norm(xa[:dim] - goals[0]) < 1.5
+    assert sep >= D_COL - 1e-6
