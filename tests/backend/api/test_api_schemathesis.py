@@ -28,6 +28,9 @@ from backend.models import Mission
 
 MAX_EXAMPLES = 20
 NEGATIVE_EXAMPLES = 10
+# PostgreSQL repeats the schema-valid cases with a smaller budget: what differs
+# there is storage (NUL bytes, integer ranges, text encoding), not validation.
+POSTGRES_EXAMPLES = 10
 # The scenario's cross-field rules (ordered domain bounds, starts inside the
 # domain, unique ids) are not expressible in JSON Schema, so a schema-valid
 # document can be rightly refused with a 422 naming the field.
@@ -94,9 +97,10 @@ def test_no_server_errors(
     assert len(operations) >= 20
     # Negative (schema-violating) input is refused before any query, so it runs
     # on SQLite only; schema-valid input reaches the database and runs on both.
-    budget = {GenerationMode.POSITIVE: MAX_EXAMPLES}
     if db.get_bind().dialect.name == "sqlite":
-        budget[GenerationMode.NEGATIVE] = NEGATIVE_EXAMPLES
+        budget = {GenerationMode.POSITIVE: MAX_EXAMPLES, GenerationMode.NEGATIVE: NEGATIVE_EXAMPLES}
+    else:
+        budget = {GenerationMode.POSITIVE: POSTGRES_EXAMPLES}
     for operation in operations:
         for mode, examples in budget.items():
             try:
