@@ -312,12 +312,19 @@ def run_sequential(theta_true: ArrayLike, theta_init: ArrayLike,
     while tau + dt <= t_end:
         # A vehicle whose state left the domain (only possible after a failed,
         # infeasible design of a vehicle that cannot stop, e.g. a fixed-wing) takes
-        # no further part: the design NLP requires x^0 inside the box.
-        inside = [i for i in active
-                  if np.all(states[i][0:3] >= plo - 1e-6) and np.all(states[i][0:3] <= phi + 1e-6)]
-        for i in set(active) - set(inside):
-            log.warning("vehicle %d left the domain at t=%.1f s (%s); it stops measuring", i,
-                        tau, np.round(states[i][0:3], 1))
+        # no further part: the design NLP requires x^0 inside the box. Round-off
+        # (< 1e-3 m, or a rate slightly over its limit) is clipped instead.
+        inside = []
+        for i in active:
+            pos = states[i][0:3]
+            if np.all(pos >= plo - 1e-3) and np.all(pos <= phi + 1e-3):
+                vlo, vhi = vs[i].spec.velocity_bounds()
+                states[i] = np.concatenate([np.clip(pos, plo, phi),
+                                            np.clip(states[i][3:6], vlo, vhi)])
+                inside.append(i)
+            else:
+                log.warning("vehicle %d left the domain at t=%.1f s (%s); it stops measuring",
+                            i, tau, np.round(pos, 1))
         active = inside
         if not active:
             break
