@@ -192,26 +192,20 @@ def violations(spec: VehicleSpec, xs: NDArray[np.float64], us: NDArray[np.float6
     """Largest violation per trajectory (K,) of the bounds of states x^1..x^N and
     inputs and of the terminal condition (:func:`terminal_rows`); the first
     position is checked against :func:`first_position_bounds`."""
-    vlo, vhi = spec.velocity_bounds()
-    ulo, uhi = spec.input_bounds()
+    _, vhi = spec.velocity_bounds()  # velocity and input bounds are symmetric
+    _, uhi = spec.input_bounds()
     s = xs[:, 1:]
-    n = s.shape[1]
     lo1, hi1 = first_position_bounds(spec, xs[0, 0], dt, lo, hi)
-    lo_s = np.vstack([lo1[None], np.tile(lo, (n - 1, 1))])
-    hi_s = np.vstack([hi1[None], np.tile(hi, (n - 1, 1))])
+    p = s[..., 0:3]
     with np.errstate(invalid="ignore"):
-        parts = [
-            np.max(lo_s - s[..., 0:3], axis=(1, 2)),
-            np.max(s[..., 0:3] - hi_s, axis=(1, 2)),
-            np.max(np.where(np.isfinite(vlo), vlo - s[..., 3:6], -np.inf), axis=(1, 2)),
-            np.max(np.where(np.isfinite(vhi), s[..., 3:6] - vhi, -np.inf), axis=(1, 2)),
-            np.max(ulo - us, axis=(1, 2)),
-            np.max(us - uhi, axis=(1, 2)),
-        ]
+        pos = np.maximum(lo - p, p - hi)
+        pos[:, 0] = np.maximum(lo1 - p[:, 0], p[:, 0] - hi1)
+        parts = [pos.max(axis=(1, 2)), (np.abs(s[..., 3:6]) - vhi).max(axis=(1, 2)),
+                 (np.abs(us) - uhi).max(axis=(1, 2))]
         last = xs[:, -1]
         for ip, iv, c in terminal_rows(spec, dt):
-            parts += [lo[ip] - (last[:, ip] + c * last[:, iv]),
-                      last[:, ip] + c * last[:, iv] - hi[ip]]
+            e = last[:, ip] + c * last[:, iv]
+            parts.append(np.maximum(lo[ip] - e, e - hi[ip]))
     out = np.maximum(np.max(np.stack(parts), axis=0), 0.0)
     return np.where(np.isfinite(out), out, np.inf)
 

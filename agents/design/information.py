@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.model.puff import N_THETA, PuffConstants, concentration, sensitivities
+from agents.model.puff import N_THETA, PuffConstants, sensitivities
 from agents.model.sensor import SensorModel
 
 SCALE_FLOORS: tuple[float, ...] = (1.0, 1.0, 10.0, 10.0, 1.0, 10.0)
@@ -100,8 +100,10 @@ def weighted_sensitivities(theta: ArrayLike, points: ArrayLike, consts: PuffCons
     sc = _scale(scale, th)
     if p.shape[0] == 0:
         return np.zeros((0, N_THETA))
+    sens = sensitivities(th, p, consts)
     if values is None:
-        c = concentration(th, p, consts)
+        # C is linear in Q, so C = Q dC/dQ: saves a second evaluation of the puff
+        c = sens[:, 0] * th[0]
     else:
         c = np.asarray(values, dtype=float).reshape(-1)
         if c.shape != (p.shape[0],):
@@ -109,7 +111,7 @@ def weighted_sensitivities(theta: ArrayLike, points: ArrayLike, consts: PuffCons
         if not np.all(np.isfinite(c)):
             raise ValueError("values must be finite")
     sigma = sensor.weight_sigma(c)
-    return np.asarray(sensitivities(th, p, consts) * sc / sigma[:, None])
+    return np.asarray(sens * sc / sigma[:, None])
 
 
 def information_matrix(theta: ArrayLike, points: ArrayLike, consts: PuffConstants,

@@ -611,7 +611,7 @@ def design_waypoints(
         statuses.append(status)
         total_iter += int(st.get("iter_count", 0))
         total_time += float(st.get("t_wall_total", 0.0))
-        w = np.asarray(sol["x"], dtype=float).reshape(-1)
+        w = sol["x"].full().reshape(-1)
         if not np.all(np.isfinite(w)):
             continue
         us_list, xs_list = [], []
