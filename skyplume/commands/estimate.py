@@ -32,7 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         '"z0":1,"t0":30}\'')
     p.add_argument("--kz", type=float, default=0.2113, help="vertical diffusivity K_z [m^2/s]")
     p.add_argument("--wind", default="0.5,0,0", metavar="VX,VY,VZ",
-                   help="constant wind [m/s] (VZ must be 0)")
+                   help="constant wind [m/s] (VZ must be 0); write a negative "
+                        "first component as --wind=-0.5,0,0")
     p.add_argument("--snr", type=float, default=1000.0, help="sensor SNR alpha^2")
     p.add_argument("--sigma-floor", type=float, default=None,
                    help="absolute sensor noise floor [kg/m^3] for the weights")

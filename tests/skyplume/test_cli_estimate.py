@@ -75,6 +75,17 @@ def test_noisy_readings_with_options(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert doc["settings"]["snr"] == 500 and doc["settings"]["wind"] == [1.0, 0.0, 0.0]
 
 
+def test_negative_wind_with_equals_sign(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    pts = _points(30, wind=-0.5)
+    v = concentration(TRUTH, pts, PuffConstants(wind_m_s=(-0.5, 0, 0)))
+    path = _write(tmp_path / "r.csv", [list(p) + [c] for p, c in zip(pts, v)])
+    assert main(["estimate", str(path), "--initial", INITIAL, "--wind=-0.5,0,0"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["settings"]["wind"] == [-0.5, 0.0, 0.0]
+    assert doc["theta"]["x0"] == pytest.approx(2.0, abs=1e-4)
+
+
 def test_extra_columns_and_any_column_order(tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     pts = _points(30)  # >= prior_fade_readings: the plain (unbiased) fit
