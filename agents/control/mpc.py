@@ -548,6 +548,12 @@ class MpcController:
             if st.heuristic and cpv is not None:
                 start, start_visits = self._heuristic_start(prob, team, checkpoints, cpv, sep,
                                                             t0)
+            elif st.heuristic and len(team) > 1:
+                # no checkpoints: straight to the waypoints (or hover), separated
+                is_di = np.array([isinstance(m, DoubleIntegrator) for m in prob.models])
+                start, _ = self._separate_start(prob, team, None, sep,
+                                                tuple(() for _ in team), np.empty(0),
+                                                np.empty((0, prob.dim)), is_di)
         except Exception as exc:  # noqa: BLE001
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
@@ -691,7 +697,7 @@ class MpcController:
         return x, vis
 
     def _separate_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
-                        cpv: CheckpointVars, sep: PairSeparation | None,
+                        cpv: CheckpointVars | None, sep: PairSeparation | None,
                         visits: Sequence[tuple[tuple[int, int], ...]], p_end: FloatArray,
                         cp_pos: FloatArray, is_di: NDArray[np.bool_]
                         ) -> tuple[FloatArray | None, list[FloatArray] | None]:
@@ -719,7 +725,11 @@ class MpcController:
         xfull = np.zeros(prob.milp.num_cols)
         for _ in range(3):
             trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
-                                     visits, follow, cp_pos, radius_m=cpv.radius_m,
+                                     visits, follow, cp_pos,
+                                     radius_m=0.0 if cpv is None else cpv.radius_m,
+                                     waypoints=[v.waypoint_m if st.q1 > 0 else None
+                                                for v in team],
+                                     waypoint_weight=st.q1 / max(st.q2, 1e-9),
                                      horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
                                      domain=(st.domain_lb_m, st.domain_ub_m),
                                      threads=st.threads, time_limit_s=st.lp_time_limit_s,
@@ -742,13 +752,14 @@ class MpcController:
                 assert cols is not None
                 fixed.update(zip(cols.ravel().tolist(), traj[key].ravel().tolist()))
             positions.append(traj["pos"])
-        vis_ub = prob.milp.bounds(cpv.visit)[1]
-        vals = np.zeros(cpv.visit.shape)
-        for v, seq in enumerate(visits):
-            for c, k in seq:
-                if vis_ub[v, c, k] > 0.5:
-                    vals[v, c, k] = 1.0
-        fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
+        if cpv is not None:
+            vis_ub = prob.milp.bounds(cpv.visit)[1]
+            vals = np.zeros(cpv.visit.shape)
+            for v, seq in enumerate(visits):
+                for c, k in seq:
+                    if vis_ub[v, c, k] > 0.5:
+                        vals[v, c, k] = 1.0
+            fixed.update(zip(cpv.visit.ravel().tolist(), vals.ravel().tolist()))
         if sep is not None and sep.b_dir.size:
             dirs = _collision_choice(sep, xfull, strict=True)
             if dirs is None:
@@ -971,7 +982,9 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                                    tuple[float, float, float] | None],
                      threads: int, time_limit_s: float = 0.05,
                      separations: Sequence[tuple[IntArray, FloatArray, float]] = (),
-                     full_vehicles: Sequence[VehicleVars] = ()
+                     full_vehicles: Sequence[VehicleVars] = (),
+                     waypoints: Sequence[FloatArray | None] | None = None,
+                     waypoint_weight: float = 2.0,
                      ) -> list[dict[str, FloatArray]] | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
     columns per vehicle, coupled only by the given separation rows
@@ -981,13 +994,16 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
     Rows: the vehicles' dynamics and, per planned visit ``(c, k)``, the
     linearized distance rows ``g . (p^k - c) <= r`` (the same test the full
     model uses). Objective: L1 distance of every step to the checkpoint of the
-    current leg, after the last visit to the follow-up checkpoint.
+    current leg, after the last visit to the follow-up checkpoint, plus
+    ``waypoint_weight`` times the L1 distance to the vehicle's waypoint, if any
+    (without visits and follow-up, the waypoint alone; neither: hover).
     """
     m = Milp()
     dlb, dub = domain
     g = None
     out_vars = []
-    for model, state, seq, fol in zip(models, states, visits, follow):
+    wps = list(waypoints) if waypoints is not None else [None] * len(models)
+    for model, state, seq, fol, wp in zip(models, states, visits, follow, wps):
         vv = model.add_to(m, horizon=horizon, dt_s=dt_s, x0=state,
                           pos_lb=None if dlb is None else np.asarray(dlb),
                           pos_ub=None if dub is None else np.asarray(dub))
@@ -1004,7 +1020,12 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
             tgt[k_prev:k + 1] = cp_pos[c]
             k_prev = k + 1
         tgt[k_prev:] = cp_pos[fol] if fol >= 0 else np.asarray(state, float)[:vv.dim]
-        m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-tgt[1:].ravel(), weight=1.0)
+        if wp is None or seq or fol >= 0:
+            m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-tgt[1:].ravel(), weight=1.0)
+        if wp is not None:
+            w = np.broadcast_to(np.asarray(wp, float)[None, :vv.dim], (horizon, vv.dim))
+            m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-w.ravel(),
+                      weight=float(waypoint_weight))
         out_vars.append(vv)
     if separations:
         top = max(int(max(np.max(c) for c in (v.pos, v.vel, v.ctrl) if c is not None))

@@ -146,3 +146,53 @@ def test_settings_from_scenario() -> None:
             st.comm_range_m) == (0.5, 8, 4, 3.0, 1.0, 0.2, 300.0)
     with pytest.raises(ValueError):
         MpcSettings(collision="maybe")  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------- converging teams (plant)
+def _converging_run(n: int, *, steps: int, collision: str = "hard", seed: int = 0
+                    ) -> tuple[float, float]:
+    """``n`` quadrotors on a 12 m circle fly to the opposite point (all cross the
+    centre), every one with its own controller, in an exact double-integrator
+    plant with 0.3 m/s^2 acceleration noise sampled 20 times per step.
+
+    Returns:
+        (minimum Euclidean separation over the continuous run [m], mean remaining
+        distance to the goals [m]).
+    """
+    from agents.control.terms.collision import noise_margin_m
+
+    st = MpcSettings(horizon=6, time_limit_s=0.3, collision=collision,  # type: ignore[arg-type]
+                     max_subsystem=n, q1=2.0, d_col_m=2.0, effort_weight=0.01,
+                     collision_margin_m=noise_margin_m(0.3, 1.0))
+    ang = 2 * np.pi * np.arange(n) / n + 0.1
+    start = np.stack([12 * np.cos(ang), 12 * np.sin(ang), np.full(n, 10.0)], axis=1)
+    goal = start * np.array([-1.0, -1.0, 1.0])
+    pos, vel = start.copy(), np.zeros_like(start)
+    ctrls = [MpcController(st) for _ in range(n)]
+    rng = np.random.default_rng(seed)
+    sub = 20
+    best = np.inf
+    for _ in range(steps):
+        views = [quadrotor(f"v{i}", pos[i], vel[i], waypoint_m=goal[i]) for i in range(n)]
+        acc = np.array([ctrls[i].step(views[i], views[:i] + views[i + 1:]).control
+                        for i in range(n)])
+        acc = np.clip(acc, -3.0, 3.0) + rng.normal(0.0, 0.3, acc.shape)
+        h = 1.0 / sub
+        for _ in range(sub):
+            pos = pos + h * vel + 0.5 * h * h * acc
+            vel = np.clip(vel + h * acc, -8.0, 8.0)
+            d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+            best = min(best, float(d[np.triu_indices(n, 1)].min()))
+    return best, float(np.linalg.norm(pos - goal, axis=1).mean())
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_converging_team_keeps_d_col_in_the_plant(n: int) -> None:
+    sep, left = _converging_run(n, steps=8)
+    assert sep >= 2.0, sep
+    assert left < 6.0  # they did cross to their goals (24 m away)
+
+
+def test_converging_team_without_avoidance_collides() -> None:
+    sep, _ = _converging_run(4, steps=8, collision="off")
+    assert sep < 2.0
