@@ -7,7 +7,7 @@ an unknown token -> 401, a viewer token on a write -> 403.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -20,24 +20,28 @@ from backend.core.ports import EditPublisher, MissionSupervisor
 from backend.core.security import Role, digests_equal, hash_token
 from backend.crud.tokens import find_token
 
+# Dependencies that do no I/O are ``async def``: FastAPI runs a plain ``def``
+# dependency in the thread pool, one thread hop per dependency per request.
 
-def get_settings(request: Request) -> Settings:
+
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_db(request: Request) -> Iterator[Session]:
+async def get_db(request: Request) -> AsyncIterator[Session]:
+    """A session for the request (connections are only checked out on first use)."""
     factory: sessionmaker[Session] = request.app.state.session_factory
     with factory() as session:
         yield session
 
 
-def get_publisher(request: Request) -> EditPublisher:
+async def get_publisher(request: Request) -> EditPublisher:
     publisher: EditPublisher = request.app.state.publisher
     return publisher
 
 
-def get_supervisor(request: Request) -> MissionSupervisor | None:
+async def get_supervisor(request: Request) -> MissionSupervisor | None:
     supervisor: MissionSupervisor | None = request.app.state.supervisor
     return supervisor
 
@@ -86,7 +90,7 @@ def get_principal(
     return Principal(name=f"{row.name}#{row.id}", role=Role(row.role))
 
 
-def require_reader(
+async def require_reader(
     settings: SettingsDep, principal: Annotated[Principal | None, Depends(get_principal)]
 ) -> Principal | None:
     if principal is None and settings.read_requires_token:
@@ -94,7 +98,7 @@ def require_reader(
     return principal
 
 
-def require_operator(
+async def require_operator(
     principal: Annotated[Principal | None, Depends(get_principal)],
 ) -> Principal:
     if principal is None:
