@@ -27,7 +27,9 @@ failing the step.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -155,15 +157,19 @@ class DoubleIntegratorSpec:
         _per_axis(self.v_max_m_s, self.dim, "v_max_m_s")
         _per_axis(self.u_max_m_s2, self.dim, "u_max_m_s2")
 
-    @property
+    @cached_property
     def v_max(self) -> FloatArray:
-        """Speed limit per axis [m/s], shape ``(dim,)``."""
-        return _per_axis(self.v_max_m_s, self.dim, "v_max_m_s")
+        """Speed limit per axis [m/s], shape ``(dim,)`` (read-only)."""
+        out = _per_axis(self.v_max_m_s, self.dim, "v_max_m_s")
+        out.setflags(write=False)
+        return out
 
-    @property
+    @cached_property
     def u_max(self) -> FloatArray:
-        """Acceleration limit per axis [m/s^2], shape ``(dim,)``."""
-        return _per_axis(self.u_max_m_s2, self.dim, "u_max_m_s2")
+        """Acceleration limit per axis [m/s^2], shape ``(dim,)`` (read-only)."""
+        out = _per_axis(self.u_max_m_s2, self.dim, "u_max_m_s2")
+        out.setflags(write=False)
+        return out
 
     @classmethod
     def from_spec(cls, spec: object, *, dim: int = 3) -> DoubleIntegratorSpec:
@@ -173,6 +179,28 @@ class DoubleIntegratorSpec:
         if v is None or u is None:
             raise ValueError("spec needs v_max_m_s and u_max_m_s2 attributes")
         return cls(v_max_m_s=v, u_max_m_s2=u, dim=dim)
+
+
+_BOUNDS_CACHE: OrderedDict[bytes, tuple[FloatArray, ...]] = OrderedDict()
+_BOUNDS_CACHE_SIZE = 64
+
+
+def _cached_bounds(x: FloatArray, horizon: int, dt_s: float, vm: FloatArray, um: FloatArray,
+                   discretization: Discretization) -> tuple[FloatArray, ...]:
+    """:func:`reachable_bounds` memoized on its inputs (every controller of a
+    team and every heuristic LP of a step builds the same vehicles); copies."""
+    key = b"".join([x.tobytes(), vm.tobytes(), um.tobytes(),
+                    np.array([horizon, dt_s]).tobytes(), discretization.encode()])
+    hit = _BOUNDS_CACHE.get(key)
+    if hit is None:
+        hit = reachable_bounds(x, horizon=horizon, dt_s=dt_s, v_max=vm, u_max=um,
+                               discretization=discretization)
+        _BOUNDS_CACHE[key] = hit
+        if len(_BOUNDS_CACHE) > _BOUNDS_CACHE_SIZE:
+            _BOUNDS_CACHE.popitem(last=False)
+    else:
+        _BOUNDS_CACHE.move_to_end(key)
+    return tuple(a.copy() for a in hit)
 
 
 def reachable_bounds(
@@ -275,9 +303,7 @@ def add_double_integrator(
     n = horizon
     vm = _per_axis(v_max, dim, "v_max")
     um = _per_axis(u_max, dim, "u_max")
-    p_lo, p_hi, v_lo, v_hi = reachable_bounds(
-        x, horizon=n, dt_s=dt_s, v_max=vm, u_max=um, discretization=discretization
-    )
+    p_lo, p_hi, v_lo, v_hi = _cached_bounds(x, n, float(dt_s), vm, um, discretization)
     if pos_lb is not None or pos_ub is not None:
         dlo = np.broadcast_to(np.asarray(-INF if pos_lb is None else pos_lb, float), (dim,))
         dhi = np.broadcast_to(np.asarray(INF if pos_ub is None else pos_ub, float), (dim,))

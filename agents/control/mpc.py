@@ -723,17 +723,19 @@ class MpcController:
         rows: list[tuple[IntArray, FloatArray, float]] = []
         trajs = None
         xfull = np.zeros(prob.milp.num_cols)
+        lp = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
+                              visits, follow, cp_pos,
+                              radius_m=0.0 if cpv is None else cpv.radius_m,
+                              waypoints=[v.waypoint_m if st.q1 > 0 else None for v in team],
+                              waypoint_weight=st.q1 / max(st.q2, 1e-9),
+                              horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
+                              domain=(st.domain_lb_m, st.domain_ub_m),
+                              threads=st.threads, time_limit_s=st.lp_time_limit_s,
+                              full_vehicles=prob.vehicles)
+        if lp is None:
+            return None, None
         for _ in range(3):
-            trajs = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
-                                     visits, follow, cp_pos,
-                                     radius_m=0.0 if cpv is None else cpv.radius_m,
-                                     waypoints=[v.waypoint_m if st.q1 > 0 else None
-                                                for v in team],
-                                     waypoint_weight=st.q1 / max(st.q2, 1e-9),
-                                     horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
-                                     domain=(st.domain_lb_m, st.domain_ub_m),
-                                     threads=st.threads, time_limit_s=st.lp_time_limit_s,
-                                     separations=rows, full_vehicles=prob.vehicles)
+            trajs = lp.solve()
             if trajs is None:
                 break
             _fill_trajectories(xfull, prob, trajs)
@@ -745,6 +747,9 @@ class MpcController:
             if not new:
                 break
             rows.extend(new)
+            if not lp.add(new):
+                trajs = None
+                break
         if trajs is None:
             return None, None
         for vv, traj in zip(prob.vehicles, trajs):
@@ -981,15 +986,13 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      domain: tuple[tuple[float, float, float] | None,
                                    tuple[float, float, float] | None],
                      threads: int, time_limit_s: float = 0.05,
-                     separations: Sequence[tuple[IntArray, FloatArray, float]] = (),
                      full_vehicles: Sequence[VehicleVars] = (),
                      waypoints: Sequence[FloatArray | None] | None = None,
                      waypoint_weight: float = 2.0,
-                     ) -> list[dict[str, FloatArray]] | None:
+                     ) -> _TrajectoryLp | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
-    columns per vehicle, coupled only by the given separation rows
-    ``cof . x[idx] >= rhs`` for ``(idx, cof, rhs)`` in ``separations``, whose
-    columns are those of ``full_vehicles``' pos/vel/ctrl in the full model).
+    columns per vehicle, coupled only by separation rows added later with
+    :meth:`_TrajectoryLp.add` in terms of ``full_vehicles``' columns).
 
     Rows: the vehicles' dynamics and, per planned visit ``(c, k)``, the
     linearized distance rows ``g . (p^k - c) <= r`` (the same test the full
@@ -1027,28 +1030,65 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
             m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-w.ravel(),
                       weight=float(waypoint_weight))
         out_vars.append(vv)
-    if separations:
-        top = max(int(max(np.max(c) for c in (v.pos, v.vel, v.ctrl) if c is not None))
-                  for v in full_vehicles)
-        colmap = np.full(top + 1, -1, np.int64)
-        for fv, ov in zip(full_vehicles, out_vars):
-            for key in ("pos", "vel", "ctrl"):
-                fc, oc = getattr(fv, key), getattr(ov, key)
-                if fc is not None and oc is not None:
-                    colmap[fc.ravel()] = oc.ravel()
+    try:
+        return _TrajectoryLp(m, out_vars, full_vehicles, time_limit_s=time_limit_s,
+                             threads=threads)
+    except Exception as exc:  # noqa: BLE001 - the heuristic is optional
+        logger.debug("trajectory LP setup failed: %s", exc)
+        return None
+
+
+class _TrajectoryLp:
+    """The trajectory LP held in one HiGHS instance: separation rows are added
+    to it and it is re-solved from the previous basis (dual simplex hot start)
+    instead of being rebuilt."""
+
+    def __init__(self, m: Milp, out_vars: list[VehicleVars],
+                 full_vehicles: Sequence[VehicleVars], *, time_limit_s: float,
+                 threads: int) -> None:
+        self.vars = out_vars
+        self.ncols = m.num_cols
+        self.h = m.to_highs()
+        self.h.setOptionValue("time_limit", float(max(time_limit_s, 0.0)))
+        self.h.setOptionValue("threads", int(threads))
+        self.h.setOptionValue("solver", "simplex")
+        self.colmap = np.empty(0, np.int64)
+        if full_vehicles:
+            top = max(int(max(np.max(c) for c in (v.pos, v.vel, v.ctrl) if c is not None))
+                      for v in full_vehicles)
+            self.colmap = np.full(top + 1, -1, np.int64)
+            for fv, ov in zip(full_vehicles, out_vars):
+                for key in ("pos", "vel", "ctrl"):
+                    fc, oc = getattr(fv, key), getattr(ov, key)
+                    if fc is not None and oc is not None:
+                        self.colmap[fc.ravel()] = oc.ravel()
+
+    def add(self, separations: Sequence[tuple[IntArray, FloatArray, float]]) -> bool:
+        """Add rows ``cof . x[idx] >= rhs`` (full-model columns); False if unmappable."""
         for idx, cof, rhs in separations:
             nz = cof != 0.0
-            cols = colmap[idx[nz]]
+            if idx[nz].size and int(idx[nz].max()) >= self.colmap.size:
+                return False
+            cols = self.colmap[idx[nz]]
             if np.any(cols < 0):
-                return None
+                return False
             # a little above the requirement, so the fixed LP is feasible too
-            m.add_row(cols, cof[nz], lb=rhs + 1e-6)
-    res = m.solve(time_limit_s=time_limit_s, threads=threads)
-    if res.status != "optimal" or res.x is None:
-        return None
-    x = res.x
-    return [{"pos": x[vv.pos], "vel": x[vv.vel], "ctrl": x[vv.ctrl]}  # type: ignore[index]
-            for vv in out_vars]
+            self.h.addRow(float(rhs) + 1e-6, highspy.kHighsInf, int(cols.size),
+                          cols.astype(np.int32), np.ascontiguousarray(cof[nz], dtype=float))
+        return True
+
+    def solve(self) -> list[dict[str, FloatArray]] | None:
+        """Per vehicle ``{"pos", "vel", "ctrl"}``, or ``None`` unless optimal."""
+        try:
+            self.h.run()
+            if self.h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+                return None
+            x = np.asarray(self.h.getSolution().col_value, dtype=float)[: self.ncols]
+        except Exception as exc:  # noqa: BLE001
+            logger.debug("trajectory LP failed: %s", exc)
+            return None
+        return [{"pos": x[vv.pos], "vel": x[vv.vel], "ctrl": x[vv.ctrl]}  # type: ignore[index]
+                for vv in self.vars]
 
 
 def _fill_trajectories(x: FloatArray, prob: SubsystemProblem,

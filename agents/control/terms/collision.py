@@ -45,8 +45,9 @@ through samples ``>= D + m`` spaced ``h`` apart stays ``>= D`` between them when
 ``|r(t)| >= g . r(t)``. (For straight-line segments -- Euler models -- the
 start/end pair suffices by convexity; other kinds get that too.) A segment that
 no direction can certify as a whole (the measured pair is already closer than
-``d_col + m``) falls back to its midpoint and end, then to its end alone. ``margin_m`` adds a further
-distance at predicted samples for plant noise and tracking errors.
+``d_col + m``) falls back to its midpoint and end, then to its end alone.
+``margin_m`` adds a further distance at predicted samples for plant noise and
+tracking errors.
 
 Domination pruning is done on the sample expressions jointly: a direction is
 dropped only if *one* other direction beats it at every sample on the box.
@@ -203,22 +204,39 @@ def _sample_rows(problem: SubsystemProblem, prs: Sequence[tuple[int, int]], ks: 
     return idx, cof, rhs
 
 
-def _dominated(lo_x: FloatArray, hi_x: FloatArray, cof: FloatArray, rhs: FloatArray,
+def _dominated(lo_x: FloatArray, hi_x: FloatArray, cof: FloatArray, rhs: FloatArray, *,
+               candidates: NDArray[np.bool_] | None = None,
                tol: float = 1e-9) -> NDArray[np.bool_]:
     """Directions whose certificate implies another's at every point of the box.
 
     ``cof`` ``(R, G, S, W)``, ``rhs`` ``(R, G, S)``, column bounds ``(R, S, W)``.
-    Direction ``i`` is dropped when one direction ``j`` has, for every sample,
+    Direction ``i`` is dropped when one direction ``j`` (among ``candidates``,
+    ``(R, G)``, default all) has, for every sample,
     ``(cof_j - cof_i) . x - (rhs_j - rhs_i) > tol`` on the whole box (then ``j``
-    certifies wherever ``i`` does; strict, hence acyclic).
+    certifies wherever ``i`` does; strict, hence acyclic). Rows sharing one
+    coefficient pattern (all steps of a pair) are done by one matrix product.
     """
     r, ng, n_s, w = cof.shape
-    diff = cof[:, None, :, :, :] - cof[:, :, None, :, :]  # [r, i, j] = cof_j - cof_i
-    mn = (np.einsum("rijsw,rsw->rijs", np.maximum(diff, 0.0), lo_x)
-          + np.einsum("rijsw,rsw->rijs", np.minimum(diff, 0.0), hi_x))
-    mn = mn - (rhs[:, None, :, :] - rhs[:, :, None, :])
-    better = np.all(mn > tol, axis=3)  # (R, i, j)
-    return np.any(better, axis=2)
+    out = np.zeros((r, ng), dtype=bool)
+    if r == 0:
+        return out
+    cand = np.ones((r, ng), dtype=bool) if candidates is None else candidates
+    _, pattern = np.unique(cof.reshape(r, -1), axis=0, return_inverse=True)
+    pattern = pattern.ravel()
+    for pt in np.unique(pattern):
+        rows = np.flatnonzero(pattern == pt)
+        cf = cof[rows[0]]  # (G, S, W)
+        diff = cf[None, :, :, :] - cf[:, None, :, :]  # [i, j] = cof_j - cof_i
+        mn = np.zeros((rows.size, ng, ng, n_s))
+        for smp in range(n_s):
+            dp = np.maximum(diff[:, :, smp], 0.0).reshape(ng * ng, w)
+            dn = np.minimum(diff[:, :, smp], 0.0).reshape(ng * ng, w)
+            mn[..., smp] = (lo_x[rows, smp] @ dp.T + hi_x[rows, smp] @ dn.T).reshape(-1, ng, ng)
+        rq = rhs[rows]  # (R', G, S)
+        mn -= rq[:, None, :, :] - rq[:, :, None, :]
+        better = np.all(mn > tol, axis=3) & cand[rows][:, None, :]  # dominator j a candidate
+        out[rows] = np.any(better, axis=2)
+    return out & cand
 
 
 def add_collision_avoidance(
@@ -306,10 +324,16 @@ def add_collision_avoidance(
             possible[fall] = np.all(hi[fall] >= 0.0, axis=2)
             relaxed |= fall
     if prune:
-        xl, xh = milp.bounds(s_idx.reshape(p * k, n_s, w))
-        dom = _dominated(xl, xh, s_cof.reshape(p * k, ng, n_s, w),
-                         s_rhs.reshape(p * k, ng, n_s))
-        possible &= ~dom.reshape(p, k, ng)
+        # only pair-steps with two or more candidate directions can lose one
+        rows = np.flatnonzero(possible.reshape(p * k, ng).sum(axis=1) >= 2)
+        if rows.size:
+            xl, xh = milp.bounds(s_idx.reshape(p * k, n_s, w)[rows])
+            cand = possible.reshape(p * k, ng)[rows]
+            dom = _dominated(xl, xh, s_cof.reshape(p * k, ng, n_s, w)[rows],
+                             s_rhs.reshape(p * k, ng, n_s)[rows], candidates=cand)
+            flat = possible.reshape(p * k, ng)
+            flat[rows] &= ~dom
+            possible = flat.reshape(p, k, ng)
     unavoidable = ~safe & ~np.any(possible, axis=2)
     if np.any(unavoidable):
         logger.debug("collision: %d pair-steps cannot reach d_col", int(unavoidable.sum()))

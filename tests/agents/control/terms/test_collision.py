@@ -163,12 +163,12 @@ def test_head_on_without_avoidance_collides() -> None:
 
 # ------------------------------------------------------------ between samples
 def _fixed_inputs_pair(xa: np.ndarray, xb: np.ndarray, ua: np.ndarray, ub: np.ndarray, *,
-                       inter_sample: bool, horizon: int = 1
+                       inter_sample: bool, horizon: int = 1, prune: bool = True
                        ) -> tuple[PairSeparation, str]:
     dim = xa.size // 2
     m = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
     prob = SubsystemProblem.build([m, m], [xa, xb], horizon=horizon, dt_s=1.0)
-    sep = add_collision_avoidance(prob, d_col_m=D_COL, inter_sample=inter_sample)
+    sep = add_collision_avoidance(prob, d_col_m=D_COL, inter_sample=inter_sample, prune=prune)
     for v, u in zip(prob.vehicles, (ua, ub)):
         prob.milp.set_bounds(v.ctrl, lb=u, ub=u)
     return sep, prob.solve(time_limit_s=5.0).status
@@ -225,6 +225,10 @@ def test_inter_sample_feasible_implies_continuous_separation(dim: int) -> None:
         true_min = _continuous_min_distance(xa, xb, ua, ub, horizon)
         sep, st_int = _fixed_inputs_pair(xa, xb, ua, ub, inter_sample=True, horizon=horizon)
         assert sep.relaxed is not None
+        # pruning dominated directions never changes feasibility
+        _, st_full = _fixed_inputs_pair(xa, xb, ua, ub, inter_sample=True, horizon=horizon,
+                                        prune=False)
+        assert st_full == st_int
         if st_int == "optimal" and not sep.relaxed.any():
             accepted += 1
             assert true_min >= D_COL - 1e-6, (xa, xb, ua, ub, true_min)
