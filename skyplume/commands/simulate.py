@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 from pathlib import Path
@@ -53,22 +52,12 @@ def load_scenario(path: Path, *, duration: float | None = None) -> Any:
     return sc
 
 
-def _clean(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    return x
-
-
 def run(args: argparse.Namespace) -> int:
     if args.speed is not None and not args.speed > 0:
         raise CliError("--speed must be > 0")
     scenario = load_scenario(args.scenario, duration=args.duration)
 
-    from skyplume.simulate.result import plot_summary
+    from skyplume.simulate.result import json_safe, plot_summary
     from skyplume.simulate.runner import SimulateOptions, SimulationError, run_simulation
 
     opts = SimulateOptions(fast=args.speed is None, speed=args.speed or 1.0, plant=args.plant,
@@ -84,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     except (SimulationError, ValueError) as exc:
         raise CliError(str(exc)) from None
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(_clean(doc), indent=1) + "\n")
+    args.out.write_text(json.dumps(json_safe(doc), indent=1, allow_nan=False) + "\n")
     png = plot_summary(doc, args.out.with_suffix(".png"))
     lost = ", ".join(doc["vehicles_lost"]) or "none"
     rmse = doc["rmse"][-1] if doc["rmse"] else float("nan")

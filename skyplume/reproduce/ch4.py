@@ -135,22 +135,13 @@ def _load_or_run(args: argparse.Namespace) -> dict[str, Any]:
                 return dict(data)
         except (OSError, json.JSONDecodeError):
             pass
+    from skyplume.simulate.result import json_safe
+
     data = run_variants(runs=runs, seed=args.seed, plant=plant,
                         progress=not getattr(args, "no_progress", False))
     data["summary"] = summarize(data)
-    cache.write_text(json.dumps(_json_safe(data), indent=1, allow_nan=False) + "\n")
+    cache.write_text(json.dumps(json_safe(data), indent=1, allow_nan=False) + "\n")
     return data
-
-
-def _json_safe(x: Any) -> Any:
-    """NaN / inf -> None (strict JSON), recursively."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
 
 
 def _write_csv(path: Path, summary: dict[str, Any], columns: list[str]) -> None:

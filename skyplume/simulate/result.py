@@ -30,6 +30,7 @@ from agents.model.puff import PuffConstants
 from agents.model.sensor import SensorModel
 from agents.protocol.messages import CheckpointSpec, Estimate, Measurement
 from agents.protocol.scenario import Scenario
+from skyplume.bench import timing_stats
 
 
 @dataclass
@@ -65,9 +66,18 @@ class Collected:
 def _stats(samples: Sequence[float]) -> dict[str, float]:
     if not samples:
         return {"median": math.nan, "p95": math.nan, "max": math.nan, "n": 0}
-    a = np.asarray(samples, dtype=float)
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
-            "max": float(a.max()), "n": int(a.size)}
+    return timing_stats(list(samples))
+
+
+def json_safe(x: Any) -> Any:
+    """A copy with NaN / inf replaced by None (strict JSON), recursively."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    return x
 
 
 def true_penalties(times: Sequence[float], positions: Mapping[str, Mapping[float, Sequence[float]]],
