@@ -24,7 +24,10 @@ def serve_in_background(
     Raises:
         RuntimeError: the server did not start within ``startup_timeout_s``.
     """
-    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    # proto=IPPROTO_TCP matters: asyncio sets TCP_NODELAY on accepted sockets
+    # only when the listening socket says TCP; without it every response waits
+    # ~40 ms for a delayed ACK (Nagle: headers and body are two writes).
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind((host, port))
     bound_port = sock.getsockname()[1]
