@@ -91,8 +91,11 @@ class DesignSettings:
         acceptable_iter: see ``acceptable_tol``.
         max_wall_time_s: IPOPT wall-time limit per solve [s].
         hessian: "exact" or "limited-memory" (L-BFGS) Hessian in IPOPT.
-        n_starts: NLP solves from the best distinct candidate guesses (>= 1);
-            the best result is returned.
+        n_starts: NLP solves from distinct candidate guesses (>= 1); the best
+            result is returned. ``None`` (auto): one start per greedy vehicle
+            order when 3 or more vehicles are designed jointly, else 1
+            (measured: joint 3 with one start left 2 of 14 Table 3.1 designs
+            1-2 % below the multi-start reference in log det, with 3 starts none).
         n_candidates: random candidate trajectories per vehicle scored for the
             initial guess (besides ~30 structured ones; module agents.design.guess).
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
@@ -117,7 +120,7 @@ class DesignSettings:
     acceptable_iter: int = 3
     max_wall_time_s: float = 10.0
     hessian: Literal["exact", "limited-memory"] = "exact"
-    n_starts: int = 1
+    n_starts: int | None = None
     n_candidates: int = 1000
     e_power: int = E_POWER
     jit: bool = False
@@ -140,7 +143,10 @@ class DesignSettings:
                                  f"{getattr(self, name)!r}")
         if len(self.scale_floors) != N_THETA or min(self.scale_floors) <= 0.0:
             raise ValueError(f"scale_floors must be 6 positive numbers, got {self.scale_floors!r}")
-        for name in ("max_iter", "acceptable_iter", "n_starts"):
+        if self.n_starts is not None and (not isinstance(self.n_starts, int)
+                                          or self.n_starts < 1):
+            raise ValueError(f"n_starts must be an integer >= 1 or None, got {self.n_starts!r}")
+        for name in ("max_iter", "acceptable_iter"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
         for name in ("tol", "acceptable_tol", "max_wall_time_s"):
@@ -550,26 +556,45 @@ def design_waypoints(
         sc = _criterion_batch(m_others[None] + cand_info[i], settings.criterion) + cand_pen[i]
         return np.argsort(sc, kind="stable")
 
-    def combine(first: int | None) -> list[int]:
-        chosen: list[int] = []
+    nv = len(vs)
+
+    def combine(order: list[int], first: int | None = None) -> list[int]:
+        """Greedy over the vehicles in ``order``, then coordinate descent."""
+        chosen = [0] * nv
         m_acc = m_base.copy()
-        for i in range(len(vs)):
-            j = first if (i == 0 and first is not None) else int(best_for(i, m_acc)[0])
-            chosen.append(j)
+        for pos, i in enumerate(order):
+            j = first if (pos == 0 and first is not None) else int(best_for(i, m_acc)[0])
+            chosen[i] = j
             m_acc = m_acc + cand_info[i][j]
-        if len(vs) > 1 and first is None:  # one pass of coordinate descent
-            for i in range(len(vs)):
-                m_oth = m_base + sum(cand_info[l][chosen[l]] for l in range(len(vs)) if l != i)
-                chosen[i] = int(best_for(i, m_oth)[0])
+        for _ in range(3 if nv > 1 else 0):
+            changed = False
+            for i in order:
+                m_oth = m_base + sum(cand_info[q][chosen[q]] for q in range(nv) if q != i)
+                j = int(best_for(i, m_oth)[0])
+                changed |= j != chosen[i]
+                chosen[i] = j
+            if not changed:
+                break
         return chosen
 
-    starts = [combine(None)]
-    if settings.n_starts > 1:
-        # further starts: the next-best first vehicle's candidates, the others greedy
-        for j in best_for(0, m_base)[:4 * settings.n_starts]:
-            if len(starts) >= settings.n_starts:
+    n_starts = settings.n_starts if settings.n_starts is not None else (nv if nv >= 3 else 1)
+    starts = [combine(list(range(nv)))]
+    if n_starts > 1:
+        # further starts, diverse: other greedy orders (joint) or the best first-vehicle
+        # candidate far (> 20 m on average) from the trajectories already chosen
+        pos0 = cand_x[0][:, 1:, 0:3]
+        for k in range(1, 4 * n_starts):
+            if len(starts) >= n_starts:
                 break
-            combo = combine(int(j))
+            if nv > 1 and k < nv:
+                combo = combine(list(np.roll(np.arange(nv), -k)))
+            else:
+                dist = np.min([np.mean(np.linalg.norm(pos0 - pos0[c[0]], axis=2), axis=1)
+                               for c in starts], axis=0)
+                ranked = [int(j) for j in best_for(0, m_base) if dist[j] > 20.0]
+                if not ranked:
+                    break
+                combo = combine(list(range(nv)), first=ranked[0])
             if combo not in starts:
                 starts.append(combo)
     feas = [pen == 0.0 for pen in cand_pen]
