@@ -63,7 +63,11 @@ from agents.control.heuristic import (
 from agents.control.milp import Milp, MilpResult
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
-from agents.control.terms.collision import PairSeparation, add_collision_avoidance
+from agents.control.terms.collision import (
+    PairSeparation,
+    add_collision_avoidance,
+    add_first_step_robustness,
+)
 from agents.control.terms.effort import add_effort
 from agents.control.terms.waypoints import add_waypoints
 
@@ -98,6 +102,11 @@ class MpcSettings:
             :func:`~agents.control.terms.collision.add_collision_avoidance`).
         collision_margin_m: extra separation [m] at predicted steps for plant
             noise and tracking error (e.g. :func:`noise_margin_m`).
+        robust_first_step: make the own first move safe against anything the
+            teammates can do within the step, and avoid collision courses at
+            step 1 (soft, :func:`~agents.control.terms.collision.add_first_step_robustness`;
+            needs ``inter_sample``).
+        robust_weight: cost per metre of violating those conditions.
         comm_range_m: communication range d_com [m] for the subsystem.
         delta_p: penalty increase per step Delta p (scaled by priority, 4.2).
         effort_weight: q_u of the L1 control effort (0: no term).
@@ -132,6 +141,8 @@ class MpcSettings:
     collision_weight: float = 1.0e4
     inter_sample: bool = True
     collision_margin_m: float = 0.5
+    robust_first_step: bool = True
+    robust_weight: float = 1.0e4
     comm_range_m: float = 1000.0
     delta_p: float = 1.0
     effort_weight: float = 0.0
@@ -608,6 +619,10 @@ class MpcController:
                                           weight=st.collision_weight,
                                           inter_sample=st.inter_sample,
                                           margin_m=st.collision_margin_m)
+            if st.inter_sample and st.robust_first_step:
+                add_first_step_robustness(prob, sep, d_col_m=st.d_col_m,
+                                          margin_m=st.collision_margin_m,
+                                          weight=st.robust_weight)
         if st.effort_weight > 0:
             add_effort(prob, weight=st.effort_weight)
         for term in extra_terms:

@@ -400,3 +400,143 @@ def noise_margin_m(accel_noise_m_s2: float, dt_s: float, *, k_sigma: float = 4.0
     if accel_noise_m_s2 < 0 or dt_s <= 0 or k_sigma < 0:
         raise ValueError("need accel_noise_m_s2 >= 0, dt_s > 0, k_sigma >= 0")
     return float(k_sigma * np.sqrt(2.0) * accel_noise_m_s2 * dt_s * dt_s / 2.0)
+
+
+ROBUST_TERM = "collision_robust"
+"""Objective term of the first-step robustness slacks."""
+
+
+@dataclass(frozen=True)
+class FirstStepRobustness:
+    """Columns of :func:`add_first_step_robustness`.
+
+    Attributes:
+        teammates: vehicle indices ``j`` of the own pairs ``(0, j)``.
+        slack_box: per teammate the slack [m] of the first segment against its
+            reachable box, shape ``(J,)`` (-1 where no row was needed).
+        slack_coast: per teammate the slack [m] of the coasting condition at
+            step 1, shape ``(J,)`` (-1 where none).
+    """
+
+    teammates: list[int]
+    slack_box: IntArray
+    slack_coast: IntArray
+
+
+def add_first_step_robustness(
+    problem: SubsystemProblem,
+    sep: PairSeparation,
+    *,
+    d_col_m: float,
+    margin_m: float = 0.0,
+    weight: float = 1.0e4,
+) -> FirstStepRobustness:
+    """Make the own first move safe whatever the teammates decide (soft).
+
+    Decentralized vehicles each apply their own first move of *different* plans:
+    a plan that certifies a pair only because it predicts the teammate to
+    swerve fails when the teammate's own plan lets the *own* vehicle swerve
+    (seen in the 4-vehicle patrol: 15.7 m -> 7.0 m apart closing at 10 m/s,
+    then 1.1 m). Two rows per own pair ``(0, j)`` and direction of the
+    inter-sample certificate ``sep`` (which must be in ``interval`` mode):
+
+    * **first segment vs the teammate's reachable box**: with the segment-0
+      binary ``b_gamma = 0``, at ``tau = dt/2`` and ``dt``
+      ``g . p_0(tau) + s_j >= g . (p_j + tau v_j) + tau^2/2 sum_a |g_a| u_max,j,a
+      + d_col + margin + m_gamma`` -- every point the teammate can reach from
+      its measured state, i.e. whatever input it applies (up to plant noise,
+      which the margin covers), stays ``d_col`` away over the whole step;
+    * **coasting condition at step 1**: with the segment-1 binary,
+      ``g . (r^1 + dt (v_0^1 - v_j^1)) + s'_j >= d_col + margin + m_gamma``:
+      at the next control instant the pair is not on a collision course for
+      the following second, so the box condition above can be met again
+      (accelerating along ``g`` cancels the teammate's box when both have the
+      same ``u_max``).
+
+    The slacks ``s_j, s'_j >= 0`` cost ``weight`` per metre, so the model stays
+    feasible when the measured state is already too close; with zero slack the
+    first segment is safe against any teammate behaviour.
+
+    Returns:
+        The slack columns.
+    """
+    if not sep.interval or sep.sample_idx is None:
+        raise ValueError("first-step robustness needs an inter-sample PairSeparation")
+    milp = problem.milp
+    dt = problem.dt_s
+    dim = problem.dim
+    nd = sep.b_dir.shape[2]
+    g = directions(dim, problem.n_d)
+    if g.shape[0] != nd:
+        raise ValueError("direction set of sep does not match problem.n_d")
+    own = problem.vehicles[0]
+    mates: list[int] = []
+    s_box: list[int] = []
+    s_coast: list[int] = []
+    kk0 = np.flatnonzero(sep.steps == 1)
+    kk1 = np.flatnonzero(sep.steps == 2)
+    if not _is_exact_di(problem, 0) or own.vel is None:
+        return FirstStepRobustness([], np.empty(0, np.int64), np.empty(0, np.int64))
+    p0 = milp.bounds(own.pos[0])[0]
+    v0 = milp.bounds(own.vel[0])[0]
+    for q, (a, b) in enumerate(sep.pairs):
+        if 0 not in (a, b):
+            continue
+        j = b if a == 0 else a
+        sign = 1.0 if a == 0 else -1.0  # sep's rows are for r = p_a - p_b
+        vj = problem.vehicles[j]
+        if not _is_exact_di(problem, j) or vj.vel is None:
+            continue
+        mates.append(j)
+        pj = milp.bounds(vj.pos[0])[0]
+        vjv = milp.bounds(vj.vel[0])[0]
+        uj = _accel_bound(problem, j)
+        curv = (0.5 * dt) ** 2 / 8.0 * (np.abs(g) @ (_accel_bound(problem, 0) + uj))
+        box = np.abs(g) @ uj  # (G,)
+        base = d_col_m + margin_m + curv
+        sb, sc = -1, -1
+        if kk0.size:
+            bd = sep.b_dir[q, kk0[0]]
+            have = np.flatnonzero(bd >= 0)
+            if have.size:
+                sb = milp.add_var(lb=0.0, ub=INF_SLACK)
+                idx, cof, rhs, bins = [], [], [], []
+                for gi in have:
+                    gv = sign * g[gi]
+                    for tau in (0.5 * dt, dt):
+                        # g . p_0(tau) = g . (p0 + tau v0) + tau^2/2 g . u_0
+                        const = float(gv @ (p0 + tau * v0))
+                        c_j = float(gv @ (pj + tau * vjv))
+                        need = c_j + 0.5 * tau * tau * float(box[gi]) + base[gi] - const
+                        idx.append(np.r_[own.ctrl[0], sb])
+                        cof.append(np.r_[0.5 * tau * tau * gv, 1.0])
+                        rhs.append(need)
+                        bins.append(bd[gi])
+                # b = 0  =>  need - (cof . x) <= 0
+                milp.add_implication(np.asarray(bins), np.asarray(idx), -np.asarray(cof),
+                                     np.asarray(rhs), when=0)
+                problem.add_objective(ROBUST_TERM, np.array([sb]), float(weight))
+        if kk1.size:
+            bd = sep.b_dir[q, kk1[0]]
+            have = np.flatnonzero(bd >= 0)
+            if have.size:
+                sc = milp.add_var(lb=0.0, ub=INF_SLACK)
+                cols = np.r_[own.pos[1], vj.pos[1], own.vel[1], vj.vel[1], sc]
+                idx, cof, bins = [], [], []
+                for gi in have:
+                    gv = sign * g[gi]
+                    idx.append(cols)
+                    cof.append(np.r_[gv, -gv, dt * gv, -dt * gv, 1.0])
+                    bins.append(bd[gi])
+                milp.add_implication(np.asarray(bins), np.asarray(idx), -np.asarray(cof),
+                                     base[have], when=0)
+                problem.add_objective(ROBUST_TERM, np.array([sc]), float(weight))
+        s_box.append(sb)
+        s_coast.append(sc)
+    res = FirstStepRobustness(mates, np.asarray(s_box, np.int64), np.asarray(s_coast, np.int64))
+    problem.record(ROBUST_TERM, "vars", res)
+    return res
+
+
+INF_SLACK = 1.0e3
+"""Upper bound [m] of the robustness slacks (finite, so Big-M stays finite)."""

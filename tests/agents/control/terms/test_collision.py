@@ -284,3 +284,38 @@ def test_inter_sample_head_on_keeps_d_col_between_samples() -> None:
         xb = np.concatenate([p[1, 1], v[1, 1]])
     assert np.linalg.norm(xa[:dim] - goals[0]) < 1.5
     assert sep >= D_COL - 1e-6
+
+
+# ------------------------------------------------------ first-step robustness
+def test_first_step_is_safe_against_any_teammate_input() -> None:
+    """Own vehicle crossing a teammate's path: when the robustness slacks are 0,
+    the own first move keeps d_col from the teammate whatever (box-limited)
+    input the teammate applies -- checked on its corner inputs and random ones."""
+    from agents.control.terms.collision import add_first_step_robustness
+
+    rng = np.random.default_rng(3)
+    dim = 2
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    corners = np.array([[sx, sy] for sx in (-3.0, 3.0) for sy in (-3.0, 3.0)])
+    checked = 0
+    for _ in range(25):
+        xa = np.r_[0.0, 0.0, rng.uniform(-4, 4, dim)]
+        xb = np.r_[rng.uniform(6, 12), rng.uniform(-6, 6), rng.uniform(-6, 0), rng.uniform(-3, 3)]
+        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=4, dt_s=1.0)
+        add_distance(prob.milp, prob.vehicles[0].pos[1:], np.array([20.0, 0.0]), n_d=8,
+                     cost=1.0)
+        add_distance(prob.milp, prob.vehicles[1].pos[1:], np.array([-10.0, 0.0]), n_d=8,
+                     cost=1.0)
+        sep = add_collision_avoidance(prob, d_col_m=2.0, inter_sample=True)
+        rob = add_first_step_robustness(prob, sep, d_col_m=2.0)
+        res = prob.solve(time_limit_s=10.0)
+        assert res.ok and res.x is not None
+        slack = [res.x[s] for s in np.r_[rob.slack_box, rob.slack_coast] if s >= 0]
+        if rob.slack_box.size == 0 or rob.slack_box[0] < 0 or max(slack, default=0.0) > 1e-6:
+            continue
+        u_own = prob.controls(res.x, 0)[:1]
+        for ub in list(corners) + list(rng.uniform(-3, 3, (20, dim))):
+            d = _continuous_min_distance(xa, xb, u_own, np.asarray(ub)[None], 1)
+            assert d >= 2.0 - 1e-6, (xa, xb, u_own, ub, d)
+        checked += 1
+    assert checked >= 5
