@@ -92,10 +92,9 @@ class DesignSettings:
         max_wall_time_s: IPOPT wall-time limit per solve [s].
         hessian: "exact" or "limited-memory" (L-BFGS) Hessian in IPOPT.
         n_starts: NLP solves from distinct candidate guesses (>= 1); the best
-            result is returned. ``None`` (auto): one start per greedy vehicle
-            order when 3 or more vehicles are designed jointly, else 1
-            (measured: joint 3 with one start left 2 of 14 Table 3.1 designs
-            1-2 % below the multi-start reference in log det, with 3 starts none).
+            result is returned. ``None``: 1. Joint guesses are built greedily in
+            every cyclic vehicle order and ranked by the criterion, so the
+            first start is the best of those.
         n_candidates: random candidate trajectories per vehicle scored for the
             initial guess (besides ~30 structured ones; module agents.design.guess).
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
@@ -566,7 +565,7 @@ def design_waypoints(
             j = first if (pos == 0 and first is not None) else int(best_for(i, m_acc)[0])
             chosen[i] = j
             m_acc = m_acc + cand_info[i][j]
-        for _ in range(3 if nv > 1 else 0):
+        for _ in range(3 if nv > 1 else 0):  # (measured: 1 pass left worse joint-3 starts)
             changed = False
             for i in order:
                 m_oth = m_base + sum(cand_info[q][chosen[q]] for q in range(nv) if q != i)
@@ -577,24 +576,34 @@ def design_waypoints(
                 break
         return chosen
 
-    n_starts = settings.n_starts if settings.n_starts is not None else (nv if nv >= 3 else 1)
-    starts = [combine(list(range(nv)))]
-    if n_starts > 1:
-        # further starts, diverse: other greedy orders (joint) or the best first-vehicle
-        # candidate far (> 20 m on average) from the trajectories already chosen
+    n_starts = settings.n_starts if settings.n_starts is not None else 1
+
+    def combo_value(combo: list[int]) -> float:
+        m = m_base + sum(cand_info[q][combo[q]] for q in range(nv))
+        return float(_criterion_batch(m[None], settings.criterion)[0]
+                     + sum(cand_pen[q][combo[q]] for q in range(nv)))
+
+    # greedy in every cyclic vehicle order (joint), best guess first
+    starts: list[list[int]] = []
+    for k in range(nv):
+        combo = combine(list(np.roll(np.arange(nv), -k)))
+        if combo not in starts:
+            starts.append(combo)
+    starts.sort(key=combo_value)
+    starts = starts[:n_starts]
+    if n_starts > len(starts):
+        # further starts: the best first-vehicle candidate far (> 20 m on average)
+        # from the trajectories already chosen, the others greedy
         pos0 = cand_x[0][:, 1:, 0:3]
-        for k in range(1, 4 * n_starts):
+        for _ in range(4 * n_starts):
             if len(starts) >= n_starts:
                 break
-            if nv > 1 and k < nv:
-                combo = combine(list(np.roll(np.arange(nv), -k)))
-            else:
-                dist = np.min([np.mean(np.linalg.norm(pos0 - pos0[c[0]], axis=2), axis=1)
-                               for c in starts], axis=0)
-                ranked = [int(j) for j in best_for(0, m_base) if dist[j] > 20.0]
-                if not ranked:
-                    break
-                combo = combine(list(range(nv)), first=ranked[0])
+            dist = np.min([np.mean(np.linalg.norm(pos0 - pos0[c[0]], axis=2), axis=1)
+                           for c in starts], axis=0)
+            ranked = [int(j) for j in best_for(0, m_base) if dist[j] > 20.0]
+            if not ranked:
+                break
+            combo = combine(list(range(nv)), first=ranked[0])
             if combo not in starts:
                 starts.append(combo)
     feas = [pen == 0.0 for pen in cand_pen]
