@@ -118,6 +118,8 @@ class MpcSettings:
         second_visits: let the heuristic plan two visits per vehicle.
         mip_rel_gap: relative gap at which HiGHS stops.
         min_solve_s: HiGHS gets at least this long even if building was slow [s].
+        min_improve_s: with a heuristic start and less than this left of the
+            budget, HiGHS is skipped and the start applied [s].
         reserve_s: part of the budget kept back for handing the model to HiGHS,
             its overshoot of the time limit and reading the solution [s].
         lp_time_limit_s: limit of each of the heuristic's LPs [s] (they are
@@ -152,6 +154,7 @@ class MpcSettings:
     second_visits: bool = True
     mip_rel_gap: float = 1e-3
     min_solve_s: float = 0.005
+    min_improve_s: float = 0.015
     reserve_s: float = 0.012
     lp_time_limit_s: float = 0.05
     threads: int = 1
@@ -569,8 +572,14 @@ class MpcController:
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
         remaining = st.time_limit_s - st.reserve_s - (self._clock() - t0)
-        res = prob.solve(time_limit_s=max(remaining, st.min_solve_s), mip_rel_gap=st.mip_rel_gap,
-                         mip_start=start, threads=st.threads)
+        if start is not None and remaining < st.min_improve_s:
+            # too little time left for HiGHS to improve the start (handing over
+            # the model and presolve alone take ~5-10 ms): apply the start
+            res = MilpResult("feasible", start, float(prob.milp.objective_value(start)),
+                             math.inf, 0.0, 0, "no time left to improve the heuristic start")
+        else:
+            res = prob.solve(time_limit_s=max(remaining, st.min_solve_s),
+                             mip_rel_gap=st.mip_rel_gap, mip_start=start, threads=st.threads)
         t_end = self._clock()
         x: FloatArray | None = res.x if res.ok else None
         source: Literal["mip", "heuristic", "previous", "safe"] = "mip"
