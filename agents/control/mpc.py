@@ -36,6 +36,7 @@ import itertools
 import logging
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -121,7 +122,8 @@ class MpcSettings:
         min_improve_s: with a heuristic start and less than this left of the
             budget, HiGHS is skipped and the start applied [s].
         reserve_s: part of the budget kept back for handing the model to HiGHS,
-            its overshoot of the time limit and reading the solution [s].
+            its overshoot of the time limit and reading the solution [s]; the
+            controller adds the 90th percentile of HiGHS' recent overruns.
         lp_time_limit_s: limit of each of the heuristic's LPs [s] (they are
             small; the limit only guards against pathological cases).
         threads: HiGHS threads.
@@ -519,6 +521,7 @@ class MpcController:
         lower_factor(2, settings.n_d)
         self._prev: _Previous | None = None
         self._log = _RateLimitedLog()
+        self._overrun: deque[float] = deque(maxlen=20)  # HiGHS wall time past its limit [s]
 
     def reset(self) -> None:
         """Forget the previous plan."""
@@ -571,15 +574,23 @@ class MpcController:
         except Exception as exc:  # noqa: BLE001
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
-        remaining = st.time_limit_s - st.reserve_s - (self._clock() - t0)
+        # the reserve adapts to how far HiGHS recently overran its limit (model
+        # hand-over, presolve, a loaded CPU), so that the step keeps its budget
+        over = sorted(self._overrun)
+        extra = over[int(0.9 * (len(over) - 1))] if over else 0.0
+        remaining = st.time_limit_s - st.reserve_s - max(extra, 0.0) - (self._clock() - t0)
+        t_solve = self._clock()
         if start is not None and remaining < st.min_improve_s:
             # too little time left for HiGHS to improve the start (handing over
             # the model and presolve alone take ~5-10 ms): apply the start
             res = MilpResult("feasible", start, float(prob.milp.objective_value(start)),
                              math.inf, 0.0, 0, "no time left to improve the heuristic start")
         else:
-            res = prob.solve(time_limit_s=max(remaining, st.min_solve_s),
-                             mip_rel_gap=st.mip_rel_gap, mip_start=start, threads=st.threads)
+            limit = max(remaining, st.min_solve_s)
+            res = prob.solve(time_limit_s=limit, mip_rel_gap=st.mip_rel_gap, mip_start=start,
+                             threads=st.threads)
+            if res.status != "optimal":
+                self._overrun.append(self._clock() - t_solve - limit)
         t_end = self._clock()
         x: FloatArray | None = res.x if res.ok else None
         source: Literal["mip", "heuristic", "previous", "safe"] = "mip"
