@@ -48,8 +48,9 @@ def _nan(xs: list[Any]) -> np.ndarray:
 
 
 def run_variants(*, runs: int, seed: int, plant: str | None, progress: bool,
-                 log_dir: Path | None = None) -> dict[str, Any]:
-    """Run every variant ``runs`` times; per-run curves and summaries."""
+                 log_dir: Path | None = None,
+                 variants: tuple[str, ...] = VARIANTS) -> dict[str, Any]:
+    """Run each of ``variants`` ``runs`` times; per-run curves."""
     from agents.protocol.scenario import parse_scenario
     from skyplume.simulate.runner import SimulateOptions, run_simulation
 
@@ -58,8 +59,8 @@ def run_variants(*, runs: int, seed: int, plant: str | None, progress: bool,
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=runs * len(VARIANTS), unit="run", desc="Table 4.1")
-    for variant in VARIANTS:
+        bar = tqdm(total=runs * len(variants), unit="run", desc="Table 4.1")
+    for variant in variants:
         base = parse_scenario(_scenario_path(variant).read_text())
         curves: list[dict[str, Any]] = []
         for i in range(runs):
