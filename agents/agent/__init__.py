@@ -5,5 +5,6 @@
   No I/O, no clocks: time and solver timers are injected.
 * :mod:`agents.agent.process` -- the agent process: wires the cascade to Zenoh
   and to a vehicle port (``skyplume agent``).
-* :mod:`agents.agent.report` -- the agent's end-of-mission report message.
+* :mod:`agents.agent.report` -- re-export of AgentEvent / AgentReport (defined in
+  :mod:`agents.protocol.messages`).
 """

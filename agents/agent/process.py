@@ -19,7 +19,7 @@ up to tick k-1, waiting for late ones), passes them through the communication
 model (range, loss, delay; :class:`agents.sim.comm.CommFilter`) with the true
 positions of the tick, and queries a teammate's history when it comes (back)
 into range; the reply is the teammate's store as it was at the end of tick k-1
-(``have["@tick"]``), so the run is deterministic for a seed. A vanished
+(``HistoryRequest.as_of_tick``), so the run is deterministic for a seed. A vanished
 teammate never blocks the loop.
 """
 
@@ -37,9 +37,10 @@ from typing import Any
 import zenoh
 
 from agents.agent.cascade import Cascade, Event, StepInputs, TeamMessage, settings_from_scenario
-from agents.agent.report import AgentEvent, AgentReport
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
+    AgentEvent,
+    AgentReport,
     CheckpointSet,
     Command,
     Estimate,
@@ -73,11 +74,6 @@ TEAM_STREAMS: dict[str, type[Any]] = {
     "waypoints": Waypoints, "plan": Plan, "penalties": Penalties,
 }  # fmt: skip
 """Registry name -> message class of every stream an agent shares with its team."""
-
-AS_OF_TICK = "@tick"
-"""Entry of ``HistoryRequest.have`` naming the tick whose snapshot should answer
-(not a vehicle id: ids never contain ``@``)."""
-
 
 @dataclass(frozen=True)
 class AgentOptions:
@@ -265,10 +261,8 @@ class AgentProcess:
             return set(self._vanished)
 
     def _on_history(self, req: HistoryRequest) -> HistoryReply:
-        have = {k: v for k, v in req.have.items() if k != AS_OF_TICK}
-        as_of = req.have.get(AS_OF_TICK)
-        return HistoryReply(responder=self.vid,
-                            measurements=self.cascade.missing_for(have, as_of_step=as_of))
+        return HistoryReply(responder=self.vid, measurements=self.cascade.missing_for(
+            dict(req.have), as_of_step=req.as_of_tick))
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; e.g. from a SIGTERM handler)."""
@@ -313,12 +307,10 @@ class AgentProcess:
             if not due:
                 continue
             self._history_at[vid] = tick.seq
-            have = self.cascade.store.have()
-            if tick.lockstep:
-                have[AS_OF_TICK] = tick.seq - 1
+            req = HistoryRequest(requester=self.vid, have=self.cascade.store.have(),
+                                 as_of_tick=tick.seq - 1 if tick.lockstep else None)
             try:
-                rep = request(self.session, self.keys.history(vid),
-                              HistoryRequest(requester=self.vid, have=have), HistoryReply,
+                rep = request(self.session, self.keys.history(vid), req, HistoryReply,
                               timeout_s=self.options.history_timeout_s)
             except (TimeoutError, ProtocolError) as exc:
                 self._publish_event(Event(tick.t_s, "history_failed", f"{vid}: {exc}"))

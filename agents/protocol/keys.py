@@ -156,9 +156,9 @@ _SPECS: tuple[KeySpec, ...] = (
     KeySpec("mission", "mission", "empty query -> Scenario JSON (agents.protocol.scenario)",
             Kind.QUERYABLE, "backend / simulate (answers)", "agents, world (query at start)",
             "once per process start", _CONTROL),
-    KeySpec("events", "vehicle/{vid}/events", "AgentEvent (agents.agent.report)", Kind.PUBSUB,
+    KeySpec("events", "vehicle/{vid}/events", "AgentEvent", Kind.PUBSUB,
             "agent <vid>", "backend, simulate", "on each event", _EVERY),
-    KeySpec("report", "vehicle/{vid}/report", "AgentReport (agents.agent.report)", Kind.PUBSUB,
+    KeySpec("report", "vehicle/{vid}/report", "AgentReport", Kind.PUBSUB,
             "agent <vid>", "simulate, backend", "at mission end", _EVERY),
 )  # fmt: skip
 
@@ -284,6 +284,16 @@ class MissionKeys:
 
     def world_alive(self) -> str:
         return self.key("world_alive")
+
+    def mission_doc(self) -> str:
+        """The mission queryable (registry entry ``mission``)."""
+        return self.key("mission")
+
+    def events(self, vid: str) -> str:
+        return self.key("events", vid)
+
+    def report(self, vid: str) -> str:
+        return self.key("report", vid)
 
     def team(self, vid: str) -> str:
         """Everything one vehicle publishes: ``.../vehicle/<vid>/**``."""

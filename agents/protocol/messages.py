@@ -26,8 +26,20 @@ from typing import Any, Literal, TypeVar
 
 import msgspec
 
-SCHEMA_VERSION = 1
-"""Version of every message schema defined here; bump on any incompatible change."""
+from agents.protocol.keys import check_id
+
+SCHEMA_VERSION = 2
+"""Version of every message schema defined here; bump on any incompatible change.
+
+A decoder accepts exactly this version (payloads are JSON with
+``forbid_unknown_fields``, so an older or newer peer would be misread); the
+error names both versions. History (docs/protocol.md "Schema versions"):
+
+* 1: first release;
+* 2: ``HistoryRequest.as_of_tick`` replaces the ``"@tick"`` entry of
+  ``HistoryRequest.have``; :class:`AgentEvent` / :class:`AgentReport` defined
+  here (they were in ``agents.agent.report``, same tags and fields).
+"""
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -244,10 +256,24 @@ class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
         requester: vehicle (or backend) asking.
         have: origin vehicle -> highest seq the requester holds with no gap below
             it (``-1``: none). The replier sends every measurement above that.
+            Keys are vehicle ids only.
+        as_of_tick: lockstep simulation: answer from the replier's store as it
+            was at the end of this tick (so the reply does not depend on how far
+            the replier has got in the current tick; determinism). ``None``: the
+            store as it is now (live flights, ``--speed``).
     """
 
     requester: str
     have: dict[str, int] = {}
+    as_of_tick: int | None = None
+
+    def __post_init__(self) -> None:
+        for vid, seq in self.have.items():
+            check_id(vid, what="history request: vehicle id in have")
+            if seq < -1:
+                raise ValueError(f"history request: have[{vid!r}] = {seq} is below -1")
+        if self.as_of_tick is not None and self.as_of_tick < -1:
+            raise ValueError(f"history request: as_of_tick = {self.as_of_tick} is below -1")
 
 
 class HistoryReply(_Msg, tag="history_reply", frozen=True, kw_only=True):
@@ -344,15 +370,77 @@ class StepAck(_Msg, tag="step_ack", frozen=True, kw_only=True):
     done: bool = False
 
 
+# --------------------------------------------------------------------- agent -> orchestrator
+
+
+class AgentEvent(_Msg, tag="agent_event", frozen=True, kw_only=True):
+    """Something an agent did or noticed (key ``vehicle/<vid>/events``).
+
+    Published by agent <vid> on each event; read by ``simulate`` and the
+    backend bridge (design, fault, teammate lost, command, ...).
+
+    Attributes:
+        vehicle: the agent's vehicle.
+        seq: per-vehicle event number (from 1).
+        t_s: mission time [s].
+        kind: event kind (``design``, ``design_failed``, ``mpc_fallback``,
+            ``teammate_lost``, ``command``, ``checkpoints``, ``history``, ...).
+        detail: human-readable detail (at most 500 characters from the agent).
+    """
+
+    vehicle: str
+    seq: int
+    t_s: float
+    kind: str
+    detail: str = ""
+
+
+class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
+    """Summary an agent publishes when its mission ends (key ``vehicle/<vid>/report``).
+
+    Attributes:
+        vehicle: the agent's vehicle.
+        t_s: mission time at the end [s].
+        steps: control steps run.
+        mpc_s: wall time of every MPC step [s].
+        design_s: wall time of every design [s].
+        estimate_s: wall time of every estimator update [s].
+        step_s: wall time of every whole cascade step (incl. design) [s].
+        step_cpu_s: CPU time of the agent's main thread in every step [s]
+            (independent of how many processes share the cores).
+        mpc_status: controller status -> count.
+        events: event kind -> count.
+        n_measurements: measurements held at the end (own and teammates').
+        theta_hat: final estimate (Q kg, Kx m^2/s, x0 m, y0 m, z0 m, t0 s).
+        done: finished by a stop command (else by the end of the mission).
+    """
+
+    vehicle: str
+    t_s: float
+    steps: int
+    mpc_s: list[float]
+    design_s: list[float]
+    estimate_s: list[float]
+    step_s: list[float]
+    step_cpu_s: list[float]
+    mpc_status: dict[str, int]
+    events: dict[str, int]
+    n_measurements: int
+    theta_hat: tuple[float, float, float, float, float, float]
+    done: bool = False
+
+
 Message = (
     State | Measurement | Estimate | Waypoints | Plan | Penalties | CheckpointSet | Command
     | HistoryRequest | HistoryReply | VelocityCommand | Odometry | SensorRequest | Tick | StepAck
+    | AgentEvent | AgentReport
 )  # fmt: skip
 """Every message type (a tagged union: :func:`decode_any` picks the class by ``type``)."""
 
 MESSAGE_TYPES: tuple[type[Any], ...] = (
     State, Measurement, Estimate, Waypoints, Plan, Penalties, CheckpointSet, Command,
     HistoryRequest, HistoryReply, VelocityCommand, Odometry, SensorRequest, Tick, StepAck,
+    AgentEvent, AgentReport,
 )  # fmt: skip
 
 M = TypeVar("M", bound=msgspec.Struct)

@@ -8,6 +8,7 @@ import signal
 import sys
 from types import FrameType
 
+from agents.protocol.keys import ROOT
 from skyplume.cli import CliError
 
 HELP = "run one vehicle's agent (estimate -> design -> MPC) over Zenoh"
@@ -16,7 +17,8 @@ log = logging.getLogger(__name__)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mission", required=True, help="mission id (Zenoh key prefix skyplume/<ID>)")
+    p.add_argument("--mission", required=True,
+                   help=f"mission id (Zenoh keys live under {ROOT}/<ID>)")
     p.add_argument("--vehicle", required=True, help="vehicle id in the mission document")
     p.add_argument("--zenoh", default="tcp/127.0.0.1:7447",
                    help="endpoint to connect to (router or a peer), default %(default)s")

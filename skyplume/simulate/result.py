@@ -24,11 +24,10 @@ from typing import Any
 import numpy as np
 
 from agents.agent.cascade import penalty_step
-from agents.agent.report import AgentReport
 from agents.design.sequential import crlb_rmse, rmse
 from agents.model.puff import PuffConstants
 from agents.model.sensor import SensorModel
-from agents.protocol.messages import CheckpointSpec, Estimate, Measurement
+from agents.protocol.messages import AgentReport, CheckpointSpec, Estimate, Measurement
 from agents.protocol.scenario import Scenario
 from skyplume.bench import timing_stats
 

@@ -32,9 +32,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from agents.agent.mission import serve_mission
-from agents.agent.report import AgentEvent, AgentReport
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
+    AgentEvent,
+    AgentReport,
     CheckpointSet,
     CheckpointSpec,
     Command,

@@ -30,6 +30,7 @@ def _examples() -> list[msgspec.Struct]:
                                                                  penalty=4.0, priority=0.5)]),
         m.Command(id="c-1", seq=0, action="return_home", vehicles=("uav0",)),
         m.HistoryRequest(requester="uav1", have={"uav0": 2, "uav1": 10}),
+        m.HistoryRequest(requester="uav1", have={"uav0": -1}, as_of_tick=41),
         m.HistoryReply(responder="uav0", measurements=[meas]),
         m.VelocityCommand(vehicle="fw0", seq=4, t_s=4.0, vel_enu_m_s=(0.0, 0.0, 1.0),
                           yaw_rate_rad_s=0.1, speed_m_s=18.0),  # fmt: skip
@@ -38,6 +39,11 @@ def _examples() -> list[msgspec.Struct]:
         m.Tick(seq=7, t_s=0.7, dt_s=0.1, positions={"uav0": (1.0, 2.0, 3.0)},
                watermarks={"uav0": {"measurement": 3}}),  # fmt: skip
         m.StepAck(vehicle="uav0", tick=7, published={"state": 7}, done=True),
+        m.AgentEvent(vehicle="uav0", seq=1, t_s=3.0, kind="design", detail="ok"),
+        m.AgentReport(vehicle="uav0", t_s=150.0, steps=150, mpc_s=[0.01], design_s=[],
+                      estimate_s=[0.1], step_s=[0.2], step_cpu_s=[0.1], mpc_status={"ok": 150},
+                      events={"design": 3}, n_measurements=40,
+                      theta_hat=(1000.0, 12.0, 2.0, 5.0, 0.0, -100.0), done=True),
     ]
 
 
@@ -86,12 +92,12 @@ def test_wrong_type_and_missing_and_unknown_fields_are_named() -> None:
 def test_version_mismatch_is_rejected_with_a_clear_message() -> None:
     for msg in _examples():
         doc = json.loads(m.encode(msg))
-        doc["v"] = m.SCHEMA_VERSION + 1
-        with pytest.raises(m.ProtocolError, match="schema version 2 .* not supported"):
+        doc["v"] = newer = m.SCHEMA_VERSION + 1
+        with pytest.raises(m.ProtocolError, match=f"schema version {newer} .* not supported"):
             m.decode(json.dumps(doc), type(msg))
         # also when the newer schema changed fields
         doc["new_field"] = [1]
-        with pytest.raises(m.ProtocolError, match="schema version 2"):
+        with pytest.raises(m.ProtocolError, match=f"schema version {newer}"):
             m.decode_any(json.dumps(doc))
 
 
@@ -141,3 +147,26 @@ def test_json_schema_lists_every_type() -> None:
     text = json.dumps(schema)
     for cls in m.MESSAGE_TYPES:
         assert cls.__name__ in text
+
+
+def test_history_request_names_the_tick_in_its_own_field() -> None:
+    """v2: the snapshot tick is ``as_of_tick``; ``have`` holds vehicle ids only."""
+    req = m.decode(m.encode(m.HistoryRequest(requester="a", have={"b": 3}, as_of_tick=9)),
+                   m.HistoryRequest)
+    assert req.as_of_tick == 9 and req.have == {"b": 3}
+    assert m.HistoryRequest(requester="a").as_of_tick is None
+    with pytest.raises(ValueError, match="vehicle id"):
+        m.HistoryRequest(requester="a", have={"@tick": 9})
+    with pytest.raises(ValueError, match="below -1"):
+        m.HistoryRequest(requester="a", have={"b": -2})
+    # a version-1 request (the old "@tick" hack) is refused with a clear message
+    old = json.dumps({"type": "history_request", "v": 1, "requester": "a",
+                      "have": {"b": 3, "@tick": 9}})
+    with pytest.raises(m.ProtocolError, match="schema version 1 .* not supported"):
+        m.decode(old, m.HistoryRequest)
+
+
+def test_agent_messages_keep_their_old_import_path() -> None:
+    from agents.agent import report
+
+    assert report.AgentEvent is m.AgentEvent and report.AgentReport is m.AgentReport
