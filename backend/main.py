@@ -5,11 +5,12 @@ Run it with ``skyplume serve`` or ``uvicorn --factory backend.main:create_app``.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import re
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
@@ -22,11 +23,15 @@ from sqlalchemy.exc import DataError, IntegrityError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api.main import api_router
+from backend.bridge.hub import StreamHub
 from backend.core.config import Settings, get_settings
 from backend.core.ports import EditPublisher, InMemoryEditPublisher, MissionSupervisor
 from backend.crud.errors import InvalidError, ServiceError
 from backend.db import migrate
 from backend.db.engine import create_db_engine, make_session_factory
+
+if TYPE_CHECKING:
+    from backend.service import MissionService
 
 logger = logging.getLogger(__name__)
 
@@ -103,6 +108,7 @@ def create_app(
     engine: Engine | None = None,
     publisher: EditPublisher | None = None,
     supervisor: MissionSupervisor | None = None,
+    service: MissionService | None = None,
 ) -> FastAPI:
     """Build the service.
 
@@ -114,6 +120,9 @@ def create_app(
             until the Zenoh bridge provides one.
         supervisor: what launches and commands agents; ``None`` makes the
             lifecycle endpoints answer 501.
+        service: the Zenoh bridge + agent supervisor + live hub
+            (:class:`backend.service.MissionService`), started and closed with
+            the app; it provides ``publisher`` and ``supervisor`` unless given.
     """
     settings = settings or get_settings()
     own_engine = engine is None
@@ -123,9 +132,17 @@ def create_app(
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         if settings.migrate_on_start:
             migrate.upgrade(db_engine)
-        yield
-        if own_engine:
-            db_engine.dispose()
+        if service is not None:
+            service.start(asyncio.get_running_loop())
+        else:
+            app.state.hub.bind(asyncio.get_running_loop())
+        try:
+            yield
+        finally:
+            if service is not None:
+                service.close()
+            if own_engine:
+                db_engine.dispose()
 
     app = FastAPI(
         title="skyplume mission service",
@@ -139,8 +156,13 @@ def create_app(
     app.state.settings = settings
     app.state.engine = db_engine
     app.state.session_factory = make_session_factory(db_engine)
+    if service is not None:
+        publisher = publisher if publisher is not None else service.bridge
+        supervisor = supervisor if supervisor is not None else service.supervisor
     app.state.publisher = publisher if publisher is not None else InMemoryEditPublisher()
     app.state.supervisor = supervisor
+    app.state.service = service
+    app.state.hub = service.hub if service is not None else StreamHub()
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

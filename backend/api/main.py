@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.routes import checkpoints, data, health, lifecycle, missions
+from backend.api.routes import checkpoints, data, health, lifecycle, missions, stream
 
 api_router = APIRouter()
 api_router.include_router(health.router)
@@ -12,3 +12,4 @@ api_router.include_router(missions.router)
 api_router.include_router(checkpoints.router)
 api_router.include_router(lifecycle.router)
 api_router.include_router(data.router)
+api_router.include_router(stream.router)

@@ -42,6 +42,21 @@ class Settings(BaseSettings):
             (for deployments that cannot run ``skyplume token create`` first).
         migrate_on_start: apply Alembic migrations when the app starts.
         page_limit_max: largest ``limit`` a data query accepts.
+        zenoh_mode: the backend's Zenoh session: ``router`` (default: it is the
+            local router agents connect to), or ``peer`` / ``client`` of an
+            external router named in ``zenoh_connect``.
+        zenoh_listen: endpoints the session listens on (comma separated in the
+            environment); loopback by default, never every interface.
+        zenoh_connect: endpoints to connect to (an external router or peers).
+        zenoh_agent_endpoint: the endpoint launched agents connect to; default
+            the first listen endpoint (router) or the first connect endpoint.
+        agent_log_dir: where launched agent and world processes write their
+            output (``<dir>/mission-<id>/<process>.log``).
+        stop_agents_on_exit: stop launched agents when the service shuts down
+            (default: they fly on, decentralized, and a restarted service
+            resumes their missions).
+        ingest_batch_max: most rows the bridge writes in one transaction.
+        ingest_flush_s: longest a received message waits before it is written [s].
     """
 
     model_config = SettingsConfigDict(
@@ -58,6 +73,14 @@ class Settings(BaseSettings):
     bootstrap_token: str | None = None
     migrate_on_start: bool = True
     page_limit_max: Annotated[int, Field(ge=1, le=100_000)] = 5000
+    zenoh_mode: Literal["router", "peer", "client"] = "router"
+    zenoh_listen: Annotated[list[str], NoDecode] = ["tcp/127.0.0.1:7447"]
+    zenoh_connect: Annotated[list[str], NoDecode] = []
+    zenoh_agent_endpoint: str | None = None
+    agent_log_dir: Path = Path("./data/agents")
+    stop_agents_on_exit: bool = False
+    ingest_batch_max: Annotated[int, Field(ge=1, le=100_000)] = 5000
+    ingest_flush_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.05
 
     @field_validator("cors_origins", mode="before")
     @classmethod
@@ -65,6 +88,36 @@ class Settings(BaseSettings):
         if isinstance(value, str):
             return [o.strip().rstrip("/") for o in value.split(",") if o.strip()]
         return value
+
+    @field_validator("zenoh_listen", "zenoh_connect", mode="before")
+    @classmethod
+    def _split_endpoints(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [e.strip() for e in value.split(",") if e.strip()]
+        return value
+
+    @model_validator(mode="after")
+    def _valid_zenoh(self) -> Settings:
+        from agents.transport.zenoh_session import SessionConfig
+
+        try:
+            SessionConfig(mode=self.zenoh_mode, listen=tuple(self.zenoh_listen),
+                          connect=tuple(self.zenoh_connect))
+            if self.zenoh_agent_endpoint is not None:
+                SessionConfig(mode="peer", connect=(self.zenoh_agent_endpoint,))
+        except ValueError as exc:
+            raise ValueError(f"SKYPLUME_ZENOH_*: {exc}") from None
+        if self.zenoh_mode == "router" and not self.zenoh_listen:
+            raise ValueError("SKYPLUME_ZENOH_LISTEN: a router needs a listen endpoint")
+        return self
+
+    def agent_endpoint(self) -> str:
+        """The Zenoh endpoint launched agents connect to."""
+        if self.zenoh_agent_endpoint is not None:
+            return self.zenoh_agent_endpoint
+        if self.zenoh_mode == "router" or not self.zenoh_connect:
+            return self.zenoh_listen[0]
+        return self.zenoh_connect[0]
 
     @field_validator("database_url")
     @classmethod

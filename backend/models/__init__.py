@@ -1,7 +1,7 @@
 """The ORM tables; importing this package registers all of them on ``Base.metadata``."""
 
 from backend.models.base import Base, utcnow
-from backend.models.data import Estimate, Measurement, Telemetry, WaypointDesign
+from backend.models.data import Estimate, Measurement, PenaltyReport, Telemetry, WaypointDesign
 from backend.models.event import Event, EventKind
 from backend.models.mission import (
     STATUS_VALUES,
@@ -19,6 +19,7 @@ STREAMS = {
     "measurements": Measurement,
     "estimates": Estimate,
     "designs": WaypointDesign,
+    "penalties": PenaltyReport,
 }
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "Measurement",
     "Mission",
     "MissionStatus",
+    "PenaltyReport",
     "Telemetry",
     "Vehicle",
     "WaypointDesign",

@@ -106,3 +106,14 @@ class WaypointDesign(_Stream):
     criterion: Mapped[str | None] = mapped_column(String(8))
     status: Mapped[str | None] = mapped_column(String(32))
     extra: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+
+
+class PenaltyReport(_Stream):
+    """Checkpoint penalties p_c (eq. 4.4) as one agent knows them at mission time ``t``."""
+
+    __tablename__ = "penalties"
+
+    #: The checkpoint-set version the penalties refer to (the agent's acknowledgement).
+    checkpoint_version: Mapped[int] = mapped_column(Integer)
+    #: Checkpoint id -> penalty.
+    penalties: Mapped[dict[str, float]] = mapped_column(JSON)

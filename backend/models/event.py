@@ -44,6 +44,12 @@ class EventKind(StrEnum):
     vehicle_lost = "vehicle_lost"
     vehicle_back = "vehicle_back"
     solver_fallback = "solver_fallback"
+    agents_started = "agents_started"
+    checkpoints_sent = "checkpoints_sent"
+    report = "report"
+    backfill = "backfill"
+    resumed = "resumed"
+    vehicle_done = "vehicle_done"
 
 
 class Event(Base):

@@ -51,6 +51,11 @@ class DesignPublic(_StreamRow):
     extra: dict[str, Any] | None
 
 
+class PenaltiesPublic(_StreamRow):
+    checkpoint_version: int = Field(description="checkpoint-set version the penalties refer to")
+    penalties: dict[str, float] = Field(description="checkpoint id -> penalty p_c (eq. 4.4)")
+
+
 class EventPublic(PublicModel):
     id: int
     at: UtcDatetime

@@ -1,4 +1,4 @@
-"""/api/missions/{id}/telemetry|measurements|estimates|designs|events|result, CSV export.
+"""/api/missions/{id}/telemetry|measurements|estimates|designs|penalties|events|result, CSV.
 
 Streams are ordered by mission time ``t`` (ties by id) and filtered by an
 inclusive ``t_min``/``t_max`` [s] range and ``vehicle`` (repeatable). Events
@@ -28,6 +28,7 @@ from backend.schemas.data import (
     EstimatePublic,
     EventPublic,
     MeasurementPublic,
+    PenaltiesPublic,
     TelemetryPublic,
 )
 
@@ -107,6 +108,16 @@ def designs(
 ) -> Any:
     """Designed waypoint sequences."""
     return _stream_page(db, "designs", DesignPublic, mission_id, vehicle, t_min, t_max,
+                        cursor, limit)
+
+
+@router.get("/penalties", response_model=Page[PenaltiesPublic], responses=READ)
+def penalties(
+    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+    t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
+) -> Any:
+    """Checkpoint penalties as each agent knows them, with the set version they refer to."""
+    return _stream_page(db, "penalties", PenaltiesPublic, mission_id, vehicle, t_min, t_max,
                         cursor, limit)
 
 

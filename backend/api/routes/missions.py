@@ -168,7 +168,7 @@ def vehicle_sequence(
     mission_id: MissionId,
     vehicle_id: VehicleIdPath,
     stream: Annotated[
-        str, Query(pattern="^(telemetry|measurements|estimates|designs)$")
+        str, Query(pattern="^(telemetry|measurements|estimates|designs|penalties|events)$")
     ] = "telemetry",
 ) -> SequencePublic:
     mission = crud.get_mission(db, mission_id)

@@ -1,0 +1,595 @@
+"""The backend's Zenoh bridge: one session, per-mission subscriptions, ingest, edits, commands.
+
+:class:`ZenohBridge` holds the service's single Zenoh session (router mode by
+default, listening on ``tcp/127.0.0.1:7447``; or a peer / client of an
+external router). For every mission that flies it *attaches* a
+:class:`MissionLink`:
+
+* subscribers on every vehicle stream of the mission
+  (``MissionKeys.wildcard(name)`` for ``state``, ``measurement``, ``estimate``,
+  ``waypoints``, ``penalties``, ``events``, ``report``, ``plan``) and on the
+  world's clock; what arrives is queued for the :class:`IngestWriter` (stored
+  in batches, de-duplicated by (vehicle, seq)) and handed to the WebSocket
+  :class:`StreamHub`;
+* liveliness watchers on ``alive/*`` and ``world/alive``: a vanished token is a
+  ``vehicle_lost`` event and ``alive = false``, a returning one
+  ``vehicle_back`` (followed by a back-fill);
+* the mission queryable (:func:`agents.agent.mission.serve_mission`), so an
+  agent started elsewhere needs only the mission id and an endpoint;
+* publishers for the versioned checkpoint set and for commands. The current
+  set is re-sent every ``retransmit_s`` until every live vehicle acknowledged
+  it; a vehicle acknowledges with the ``checkpoint_version`` of its
+  :class:`~agents.protocol.messages.Penalties` (or, with an empty set, the
+  ``checkpoints`` event it publishes on adopting a set).
+
+The Zenoh mission id of a service mission is its database id as text.
+
+Back-fill (:meth:`ZenohBridge.backfill`): the bridge asks each live agent's
+``history`` queryable for the measurements above the highest contiguous
+sequence number stored per vehicle. The agents' history holds measurements
+only; telemetry, estimates and the other streams missed while the service was
+down stay visible gaps (``/vehicles/{vid}/sequence``).
+
+Threads: Zenoh callbacks only decode, enqueue and publish to the hub; queries
+(back-fill) run on the bridge's worker thread, never inside a callback.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import re
+import threading
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import msgspec
+import zenoh
+from sqlalchemy.orm import Session, sessionmaker
+
+from agents.agent.mission import serve_mission
+from agents.agent.report import AgentEvent, AgentReport
+from agents.protocol.keys import MissionKeys
+from agents.protocol.messages import (
+    CheckpointSet,
+    CheckpointSpec,
+    Command,
+    Estimate,
+    HistoryReply,
+    HistoryRequest,
+    Measurement,
+    Penalties,
+    Plan,
+    ProtocolError,
+    State,
+    Tick,
+    Waypoints,
+)
+from agents.protocol.scenario import Scenario
+from agents.transport.zenoh_session import (
+    LivelinessWatcher,
+    Publisher,
+    SessionConfig,
+    open_session,
+    publisher,
+    request,
+    subscribe,
+)
+from backend.bridge.hub import StreamHub
+from backend.bridge.rows import STREAM_OF_KEY, live_item, measurement_row, row_of
+from backend.bridge.writer import IngestWriter
+from backend.core.config import Settings
+from backend.core.ports import Command as CommandName
+from backend.core.ports import PublishedCheckpoints, SupervisorError
+from backend.db.ingest import insert_batch, sequence_gaps
+from backend.models import EventKind, utcnow
+
+log = logging.getLogger(__name__)
+
+#: Vehicle streams the bridge subscribes to: registry name -> message class.
+INGESTED: dict[str, type[Any]] = {
+    "state": State, "measurement": Measurement, "estimate": Estimate, "waypoints": Waypoints,
+    "penalties": Penalties, "events": AgentEvent,
+}  # fmt: skip
+_CHECKPOINTS_EVENT = re.compile(r"^version (\d+)\b")
+
+
+def zenoh_mission_id(mission_id: int) -> str:
+    """The Zenoh key chunk of a service mission (its database id)."""
+    return str(int(mission_id))
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """The bridge's Zenoh session and ingest settings.
+
+    Attributes:
+        mode: ``router``, ``peer`` or ``client``.
+        listen: endpoints to listen on (loopback by default).
+        connect: endpoints to connect to.
+        agent_endpoint: the endpoint agents connect to.
+        batch_max: most rows per transaction.
+        flush_s: longest wait before a row is written [s].
+        retransmit_s: period of re-sending an unacknowledged checkpoint set [s].
+        history_timeout_s: timeout of one back-fill query [s].
+    """
+
+    mode: str = "router"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    agent_endpoint: str = "tcp/127.0.0.1:7447"
+    batch_max: int = 5000
+    flush_s: float = 0.05
+    retransmit_s: float = 1.0
+    history_timeout_s: float = 3.0
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> BridgeConfig:
+        return cls(mode=settings.zenoh_mode, listen=tuple(settings.zenoh_listen),
+                   connect=tuple(settings.zenoh_connect),
+                   agent_endpoint=settings.agent_endpoint(),
+                   batch_max=settings.ingest_batch_max, flush_s=settings.ingest_flush_s)
+
+    def session_config(self) -> SessionConfig:
+        return SessionConfig(mode=self.mode, listen=self.listen,  # type: ignore[arg-type]
+                             connect=self.connect)
+
+
+class BridgeListener(Protocol):
+    """What the supervisor hears from the bridge (called on Zenoh threads: be quick)."""
+
+    def on_vehicle(self, mission_id: int, vehicle_id: str, up: bool) -> None: ...
+
+    def on_world(self, mission_id: int, up: bool) -> None: ...
+
+    def on_tick(self, mission_id: int, tick: Tick) -> None: ...
+
+    def on_report(self, mission_id: int, report: AgentReport) -> None: ...
+
+
+@dataclass
+class MissionLink:
+    """One attached mission: its Zenoh entities and what the bridge knows of it.
+
+    Attributes:
+        mission_id: database id.
+        keys: the mission's keys.
+        scenario: the mission document served to agents.
+        vehicles: the mission's vehicle ids (messages of others are ignored).
+        alive: vehicle -> liveliness token present (absent: never seen).
+        acked: vehicle -> highest checkpoint-set version acknowledged.
+        checkpoints: the set to deliver (``None``: the document's).
+        t_s: latest mission time heard (clock ticks, states) [s].
+        ending: the mission is ending (stop tick, stop command): vanishing
+            tokens are not faults.
+        world_alive: the world's token (simulation), ``None`` until seen.
+        reports: end-of-mission reports by vehicle.
+        ignored: messages from vehicles not in the mission, or with a key
+            that does not match their ``vehicle`` field.
+    """
+
+    mission_id: int
+    keys: MissionKeys
+    scenario: Scenario
+    vehicles: frozenset[str]
+    alive: dict[str, bool] = field(default_factory=dict)
+    acked: dict[str, int] = field(default_factory=dict)
+    checkpoints: CheckpointSet | None = None
+    t_s: float = 0.0
+    ending: bool = False
+    world_alive: bool | None = None
+    reports: dict[str, AgentReport] = field(default_factory=dict)
+    ignored: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    entities: list[Any] = field(default_factory=list)
+    checkpoint_pub: Publisher[Any] | None = None
+    command_pub: Publisher[Any] | None = None
+    command_seq: int = 0
+
+    def unacknowledged(self) -> list[str]:
+        """Live vehicles that do not hold the current checkpoint set."""
+        cs = self.checkpoints
+        if cs is None:
+            return []
+        with self.lock:
+            return sorted(v for v, up in self.alive.items()
+                          if up and self.acked.get(v, -1) < cs.version)
+
+
+class ZenohBridge:
+    """The service's Zenoh session: ingest, checkpoint sets, commands, back-fill.
+
+    It is the app's :class:`~backend.core.ports.EditPublisher`.
+
+    Args:
+        session_factory: database sessions.
+        config: session and ingest settings.
+        hub: live fan-out to WebSocket clients (optional).
+        listener: the supervisor, told about vehicles, the world and reports.
+    """
+
+    def __init__(self, session_factory: sessionmaker[Session], config: BridgeConfig, *,
+                 hub: StreamHub | None = None, listener: BridgeListener | None = None) -> None:
+        self._factory = session_factory
+        self.config = config
+        self.hub = hub or StreamHub()
+        self.listener = listener
+        self.writer = IngestWriter(session_factory, batch_max=config.batch_max,
+                                   flush_s=config.flush_s)
+        self._session: zenoh.Session | None = None
+        self._links: dict[int, MissionLink] = {}
+        self._lock = threading.Lock()
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skyplume-bridge")
+        self._stop = threading.Event()
+        self._retransmitter: threading.Thread | None = None
+
+    # ------------------------------------------------------------ lifecycle
+    @property
+    def session(self) -> zenoh.Session:
+        if self._session is None:
+            raise SupervisorError("the Zenoh bridge is not started")
+        return self._session
+
+    @property
+    def agent_endpoint(self) -> str:
+        return self.config.agent_endpoint
+
+    def start(self) -> None:
+        """Open the Zenoh session and start the writer.
+
+        Raises:
+            ConnectionError: the session could not be opened (port taken, router down).
+        """
+        if self._session is not None:
+            return
+        self.writer.start()
+        self._session = open_session(self.config.session_config())
+        self._stop.clear()
+        self._retransmitter = threading.Thread(target=self._retransmit_loop, daemon=True,
+                                               name="skyplume-retransmit")
+        self._retransmitter.start()
+        log.info("zenoh bridge up (%s, listen %s, connect %s)", self.config.mode,
+                 ",".join(self.config.listen) or "-", ",".join(self.config.connect) or "-")
+
+    def close(self) -> None:
+        """Detach every mission, write what is queued, close the session."""
+        self._stop.set()
+        for mid in list(self._links):
+            self.detach(mid)
+        self._worker.shutdown(wait=True, cancel_futures=True)
+        self.writer.close()
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    # ------------------------------------------------------------ missions
+    def link(self, mission_id: int) -> MissionLink | None:
+        return self._links.get(mission_id)
+
+    def attached(self) -> list[int]:
+        with self._lock:
+            return sorted(self._links)
+
+    def attach(self, mission_id: int, scenario: Scenario, *,
+               checkpoints: PublishedCheckpoints | None = None,
+               alive: dict[str, bool] | None = None) -> MissionLink:
+        """Start listening to a mission and serving its document (idempotent).
+
+        Args:
+            mission_id: database id.
+            scenario: the document agents get from the mission queryable.
+            checkpoints: the set to deliver right away (re-sent until acknowledged).
+            alive: what the database says of each vehicle (a restart: a
+                vehicle known alive whose token is gone is reported lost).
+        """
+        with self._lock:
+            existing = self._links.get(mission_id)
+            if existing is not None:
+                return existing
+            keys = MissionKeys(zenoh_mission_id(mission_id))
+            link = MissionLink(mission_id, keys, scenario,
+                               frozenset(v.id for v in scenario.vehicles))
+            if alive:
+                link.alive.update({v: a for v, a in alive.items() if a})
+            self._links[mission_id] = link
+        s = self.session
+        link.entities.append(serve_mission(s, keys, scenario))
+        for name, cls in INGESTED.items():
+            link.entities.append(subscribe(s, keys.wildcard(name), cls,
+                                           self._ingest_callback(link, name)))
+        link.entities.append(subscribe(s, keys.wildcard("plan"), Plan,
+                                       self._live_callback(link, "plan")))
+        link.entities.append(subscribe(s, keys.wildcard("report"), AgentReport,
+                                       lambda _k, m: self._on_report(link, m)))
+        link.entities.append(subscribe(s, keys.clock(), Tick,
+                                       lambda _k, m: self._on_tick(link, m)))
+        link.checkpoint_pub = publisher(s, keys, "checkpoints")
+        link.command_pub = publisher(s, keys, "command")
+        link.entities.append(LivelinessWatcher(
+            s, keys.all_alive(), on_change=lambda k, up: self._on_alive(link, k, up)))
+        link.entities.append(LivelinessWatcher(
+            s, keys.world_alive(), on_change=lambda _k, up: self._on_world(link, up)))
+        if checkpoints is not None:
+            self._send_checkpoints(link, checkpoints, record=True)
+        log.info("mission %s attached (vehicles %s)", mission_id, ",".join(sorted(link.vehicles)))
+        return link
+
+    def detach(self, mission_id: int) -> None:
+        """Stop listening to a mission (what is queued is still written)."""
+        with self._lock:
+            link = self._links.pop(mission_id, None)
+        if link is None:
+            return
+        for e in link.entities:
+            try:
+                if hasattr(e, "close"):
+                    e.close()
+                else:
+                    e.undeclare()
+            except zenoh.ZError:  # pragma: no cover - session already closing
+                pass
+        for p in (link.checkpoint_pub, link.command_pub):
+            if p is not None:
+                p.close()
+
+    # ------------------------------------------------------------ callbacks
+    def _event(self, link: MissionLink, kind: EventKind | str, message: str, *,
+               vehicle: str | None = None, data: dict[str, Any] | None = None) -> None:
+        row = {"mission_id": link.mission_id, "vehicle_id": vehicle, "seq": None,
+               "t": link.t_s, "kind": str(kind), "message": message[:2000], "actor": "bridge",
+               "data": data}
+        self.writer.put_row("events", row)
+        self.hub.publish(link.mission_id, "event",
+                         {"kind": str(kind), "vehicle": vehicle, "t_s": link.t_s,
+                          "detail": message, "data": data})
+
+    def _ingest_callback(self, link: MissionLink, name: str) -> Callable[[str, Any], None]:
+        table = STREAM_OF_KEY[name]
+        mid = link.mission_id
+        vehicle_of = link.keys.vehicle_of
+        writer = self.writer
+        hub = self.hub
+
+        def cb(key: str, msg: Any) -> None:
+            vid = msg.vehicle
+            if vid not in link.vehicles or vehicle_of(key, name) != vid:
+                link.ignored += 1
+                return
+            row = row_of(name, msg)
+            row["mission_id"] = mid
+            writer.put_row(table, row)
+            if name == "state":
+                if msg.t_s > link.t_s:
+                    link.t_s = msg.t_s
+                writer.note_vehicle(mid, vid, mode=msg.mode, last_seen=utcnow())
+            elif name == "penalties":
+                self._ack(link, vid, msg.checkpoint_version)
+            elif name == "events" and msg.kind == "checkpoints":
+                m = _CHECKPOINTS_EVENT.match(msg.detail)
+                if m:
+                    self._ack(link, vid, int(m.group(1)))
+            if hub.has_subscribers(mid):
+                hub.publish(mid, "event" if name == "events" else name, live_item(msg))
+
+        return cb
+
+    def _live_callback(self, link: MissionLink, name: str) -> Callable[[str, Any], None]:
+        def cb(_key: str, msg: Any) -> None:
+            if msg.vehicle in link.vehicles and self.hub.has_subscribers(link.mission_id):
+                self.hub.publish(link.mission_id, name, live_item(msg))
+
+        return cb
+
+    def _ack(self, link: MissionLink, vid: str, version: int) -> None:
+        if version <= 0:
+            return  # 0: the document as launched, before any set arrived
+        with link.lock:
+            if version <= link.acked.get(vid, 0):
+                return
+            link.acked[vid] = version
+        self.writer.note_vehicle(link.mission_id, vid, acked_checkpoint_version=version)
+
+    def _on_tick(self, link: MissionLink, tick: Tick) -> None:
+        if tick.t_s > link.t_s:
+            link.t_s = tick.t_s
+        if tick.stop:
+            link.ending = True
+        if self.listener is not None and tick.stop:
+            self.listener.on_tick(link.mission_id, tick)
+
+    def _on_report(self, link: MissionLink, report: AgentReport) -> None:
+        if report.vehicle not in link.vehicles:
+            return
+        with link.lock:
+            link.reports[report.vehicle] = report
+        self.writer.put_row("events", {
+            "mission_id": link.mission_id, "vehicle_id": report.vehicle, "seq": None,
+            "t": report.t_s, "kind": str(EventKind.report), "actor": f"agent {report.vehicle}",
+            "message": f"{report.steps} steps, {report.n_measurements} measurements",
+            "data": msgspec.to_builtins(report)})
+        if self.listener is not None:
+            self.listener.on_report(link.mission_id, report)
+
+    def _on_alive(self, link: MissionLink, key: str, up: bool) -> None:
+        try:
+            vid = link.keys.vehicle_of(key, "alive")
+        except ValueError:
+            return
+        if vid in link.vehicles:
+            self.mark_vehicle(link.mission_id, vid, up=up, reason="liveliness token " +
+                              ("appeared" if up else "vanished"))
+
+    def _on_world(self, link: MissionLink, up: bool) -> None:
+        was = link.world_alive
+        link.world_alive = up
+        if was is not False and not up:
+            log.info("mission %s: world process token vanished", link.mission_id)
+        if self.listener is not None:
+            self.listener.on_world(link.mission_id, up)
+
+    def mark_vehicle(self, mission_id: int, vehicle_id: str, *, up: bool, reason: str,
+                     data: dict[str, Any] | None = None) -> bool:
+        """Record that a vehicle appeared or was lost (once per change; any thread).
+
+        Returns:
+            True if this changed what the bridge knew (an event was recorded).
+        """
+        link = self._links.get(mission_id)
+        if link is None:
+            return False
+        with link.lock:
+            before = link.alive.get(vehicle_id)
+            if before is up:
+                return False
+            link.alive[vehicle_id] = up
+        self.writer.note_vehicle(mission_id, vehicle_id, alive=up, last_seen=utcnow())
+        if up:
+            if before is False:
+                self._event(link, EventKind.vehicle_back, f"{vehicle_id} is back ({reason})",
+                            vehicle=vehicle_id, data=data)
+                with contextlib.suppress(RuntimeError):  # closing
+                    self.backfill_later(mission_id, delay_s=0.5)
+        elif link.ending:
+            self._event(link, "vehicle_done", f"{vehicle_id} ended ({reason})",
+                        vehicle=vehicle_id, data=data)
+        else:
+            self._event(link, EventKind.vehicle_lost, f"{vehicle_id} lost ({reason})",
+                        vehicle=vehicle_id, data=data)
+        self.hub.publish(mission_id, "vehicle", {"vehicle": vehicle_id, "alive": up,
+                                                 "reason": reason})
+        if self.listener is not None:
+            self.listener.on_vehicle(mission_id, vehicle_id, up)
+        return True
+
+    def record_event(self, mission_id: int, kind: EventKind | str, message: str, *,
+                     vehicle: str | None = None, data: dict[str, Any] | None = None) -> None:
+        """Queue a backend event of an attached mission (stored in order with the data)."""
+        link = self._links.get(mission_id)
+        if link is not None:
+            self._event(link, kind, message, vehicle=vehicle, data=data)
+
+    # ------------------------------------------------------------ outbound
+    def publish_checkpoints(self, update: PublishedCheckpoints) -> None:
+        """Send a new checkpoint set to the mission's agents (EditPublisher).
+
+        Raises:
+            SupervisorError: the mission is not attached (no agents to reach).
+        """
+        link = self._links.get(update.mission_id)
+        if link is None:
+            raise SupervisorError(f"mission {update.mission_id} is not attached to the bridge")
+        self._send_checkpoints(link, update, record=True)
+
+    def _send_checkpoints(self, link: MissionLink, update: PublishedCheckpoints, *,
+                          record: bool) -> None:
+        specs = [CheckpointSpec(id=str(c["id"]),
+                                position=tuple(float(x) for x in c["position"]),  # type: ignore[arg-type]
+                                penalty=float(c["penalty"]), priority=float(c["priority"]))
+                 for c in update.checkpoints]
+        cs = CheckpointSet(version=update.version, checkpoints=specs, t_s=link.t_s)
+        with link.lock:
+            if link.checkpoints is not None and link.checkpoints.version > cs.version:
+                return
+            link.checkpoints = cs
+        if link.checkpoint_pub is not None:
+            link.checkpoint_pub.put(cs)
+        if record:
+            self._event(link, EventKind.checkpoints_sent,
+                        f"checkpoint set version {cs.version} sent",
+                        data={"version": cs.version, "t_s": link.t_s,
+                              "checkpoints": [dict(c) for c in update.checkpoints]})
+
+    def _retransmit_loop(self) -> None:
+        while not self._stop.wait(self.config.retransmit_s):
+            for link in list(self._links.values()):
+                cs = link.checkpoints
+                if cs is None or link.checkpoint_pub is None or not link.unacknowledged():
+                    continue
+                with contextlib.suppress(zenoh.ZError):  # detached meanwhile
+                    link.checkpoint_pub.put(cs)
+
+    def send_command(self, mission_id: int, action: CommandName | str, *,
+                     vehicles: Iterable[str] = ()) -> None:
+        """Publish an operator command to the mission's agents.
+
+        Raises:
+            SupervisorError: the mission is not attached.
+        """
+        link = self._links.get(mission_id)
+        if link is None or link.command_pub is None:
+            raise SupervisorError(f"mission {mission_id} is not attached to the bridge")
+        with link.lock:
+            link.command_seq += 1
+            seq = link.command_seq
+        cmd = Command(id=f"backend-{mission_id}-{time.time_ns()}-{seq}", seq=seq,
+                      action=action, vehicles=tuple(vehicles), t_s=link.t_s)  # type: ignore[arg-type]
+        link.command_pub.put(cmd)
+
+    # ------------------------------------------------------------ back-fill
+    def contiguous(self, mission_id: int, stream: str = "measurements") -> dict[str, int]:
+        """Vehicle -> highest seq stored with nothing missing below it (-1: none)."""
+        link = self._links.get(mission_id)
+        vehicles = sorted(link.vehicles) if link is not None else []
+        out: dict[str, int] = {}
+        with self._factory() as db:
+            for vid in vehicles:
+                s = sequence_gaps(db, stream, mission_id, vid)
+                if s.count == 0 or s.first != 0:
+                    out[vid] = -1
+                else:
+                    out[vid] = s.gaps[0][0] - 1 if s.gaps else int(s.last or 0)
+        return out
+
+    def backfill(self, mission_id: int) -> int:
+        """Fetch the measurements the database lacks from the live agents' history.
+
+        Returns:
+            The number of measurements stored by the back-fill.
+        """
+        link = self._links.get(mission_id)
+        if link is None:
+            return 0
+        self.writer.flush()
+        have = self.contiguous(mission_id)
+        with link.lock:
+            live = sorted(v for v, up in link.alive.items() if up)
+        stored = 0
+        asked: list[str] = []
+        for vid in live:
+            try:
+                rep = request(self.session, link.keys.history(vid),
+                              HistoryRequest(requester="backend", have=have), HistoryReply,
+                              timeout_s=self.config.history_timeout_s)
+            except (TimeoutError, ProtocolError) as exc:
+                log.info("mission %s: history of %s unavailable: %s", mission_id, vid, exc)
+                continue
+            asked.append(vid)
+            rows = [measurement_row(m) | {"mission_id": mission_id}
+                    for m in rep.measurements if m.vehicle in link.vehicles]
+            if rows:
+                with self._factory() as db:
+                    n = insert_batch(db, "measurements", rows)
+                    db.commit()
+                stored += n
+        if stored:
+            self._event(link, EventKind.backfill,
+                        f"{stored} measurements back-filled from {', '.join(asked)}",
+                        data={"stored": stored, "from": asked})
+        return stored
+
+    def backfill_later(self, mission_id: int, delay_s: float = 0.0) -> Future[int]:
+        """Run :meth:`backfill` on the bridge's worker thread (never on a Zenoh thread)."""
+
+        def job() -> int:
+            if delay_s > 0 and self._stop.wait(delay_s):
+                return 0
+            try:
+                return self.backfill(mission_id)
+            except Exception:
+                log.exception("back-fill of mission %s failed", mission_id)
+                return 0
+
+        return self._worker.submit(job)

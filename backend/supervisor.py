@@ -1,0 +1,476 @@
+"""The agent supervisor of the service: launches simulated missions and follows them to the end.
+
+:class:`AgentSupervisor` implements :class:`backend.core.ports.MissionSupervisor`.
+
+Launch (simulated missions): the mission is attached to the
+:class:`~backend.bridge.ZenohBridge` (which serves its document on the mission
+queryable and delivers the current checkpoint set), then the processes of the
+simulate process table (:func:`skyplume.simulate.processes.mission_table`: the
+world and one ``skyplume agent`` per vehicle, ``speed`` or ``fast``) are
+started, each connecting to the bridge's endpoint and listening on its own
+loopback port. They are started in their own session and, unlike under
+``skyplume simulate``'s supervisor, do *not* die with the service: killed and
+restarted mid-mission, the service finds them again (pids recorded in the
+``agents_started`` event, liveliness tokens), resumes the mission and
+back-fills the measurements it missed.
+
+Commands (pause, resume, stop, return-home) are Zenoh commands through the
+bridge; ``stop`` also ends the processes after a short grace.
+
+Watching (every ``poll_s``): an agent process that exits before the mission
+ends, or whose liveliness token vanishes, is a ``vehicle_lost`` event and
+``alive = false`` within a second. The mission ends when the world has ended
+it (the clock's stop tick; the world process exits): once the live agents
+reported, the result document is built from the stored data
+(:func:`backend.results.mission_result`) and stored, and the mission becomes
+``finished`` -- or ``failed`` when the world died before the end or every
+vehicle was lost. A stopped mission keeps ``stopped`` and gets its result too.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
+
+from agents.agent.report import AgentReport
+from agents.protocol.messages import Tick
+from agents.protocol.scenario import Scenario, ScenarioError, parse_scenario
+from backend.bridge.bridge import ZenohBridge, zenoh_mission_id
+from backend.core.ports import Command, PublishedCheckpoints, SupervisorError
+from backend.crud import lifecycle
+from backend.crud.errors import ServiceError
+from backend.crud.missions import ACTIVE_STATUSES, get_mission, store_result
+from backend.models import Event, EventKind, Mission, MissionStatus
+from backend.results import mission_result
+from skyplume.simulate.processes import ProcessSpec, mission_table
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class _Proc:
+    """One process of a mission: started here (``popen``) or found after a restart (``pid``)."""
+
+    spec_name: str
+    vehicle: str | None
+    pid: int
+    popen: subprocess.Popen[bytes] | None = None
+    log_file: IO[bytes] | None = None
+    returncode: int | None = None
+    reported: bool = False
+
+    def poll(self) -> int | None:
+        """Exit status once ended (``-1`` if unknown: not our child), else None."""
+        if self.returncode is not None:
+            return self.returncode
+        if self.popen is not None:
+            self.returncode = self.popen.poll()
+        elif not _pid_alive(self.pid):
+            self.returncode = -1
+        if self.returncode is not None and self.log_file is not None:
+            self.log_file.close()
+            self.log_file = None
+        return self.returncode
+
+    def signal(self, sig: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(self.pid, sig)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (exited, parent not reaping) is gone
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def _cmdline_has(pid: int, needle: str) -> bool:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return needle in f.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return False
+
+
+@dataclass
+class _Run:
+    mission_id: int
+    scenario: Scenario
+    procs: dict[str, _Proc] = field(default_factory=dict)
+    adopted: bool = False
+    started_s: float = field(default_factory=time.monotonic)
+    stop_requested_s: float | None = None
+    world_over_s: float | None = None
+    world_failed: bool = False
+    finalizing: bool = False
+    lost: set[str] = field(default_factory=set)
+    checked_restart: bool = False
+
+
+class AgentSupervisor:
+    """Launches, commands and watches simulated missions (one process per vehicle + world).
+
+    Args:
+        session_factory: database sessions.
+        bridge: the service's Zenoh bridge (the supervisor becomes its listener).
+        log_dir: per-mission process logs (``<dir>/mission-<id>/<name>.log``).
+        poll_s: period of the process watch [s].
+        report_wait_s: after the world ended, how long to wait for the agents'
+            reports before building the result [s].
+        stop_grace_s: after a stop command, how long the agents get before
+            their processes are ended [s].
+        restart_grace_s: after a restart, how long a vehicle the database knew
+            alive may take to show its token before it counts as lost [s].
+    """
+
+    def __init__(self, session_factory: sessionmaker[Session], bridge: ZenohBridge, *,
+                 log_dir: Path = Path("./data/agents"), poll_s: float = 0.2,
+                 report_wait_s: float = 10.0, stop_grace_s: float = 2.0,
+                 restart_grace_s: float = 5.0) -> None:
+        self._factory = session_factory
+        self.bridge = bridge
+        bridge.listener = self
+        self.log_dir = log_dir
+        self.poll_s = poll_s
+        self.report_wait_s = report_wait_s
+        self.stop_grace_s = stop_grace_s
+        self.restart_grace_s = restart_grace_s
+        self._runs: dict[int, _Run] = {}
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._finalizers: list[threading.Thread] = []
+
+    # ------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        """Resume the missions the database has running or paused, then watch."""
+        self.resume_missions()
+        self._thread = threading.Thread(target=self._watch, name="skyplume-supervisor",
+                                        daemon=True)
+        self._thread.start()
+
+    def close(self, *, stop_agents: bool = False, timeout_s: float = 20.0) -> None:
+        """Stop watching; with ``stop_agents`` also end every mission's processes."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+        for t in list(self._finalizers):
+            t.join(timeout_s)
+        if stop_agents:
+            with self._lock:
+                runs = list(self._runs.values())
+            for run in runs:
+                self._end_processes(run, grace_s=5.0)
+
+    def runs(self) -> list[int]:
+        with self._lock:
+            return sorted(self._runs)
+
+    def processes(self, mission_id: int) -> dict[str, int]:
+        """Process name -> pid of a mission (for tests and diagnostics)."""
+        with self._lock:
+            run = self._runs.get(mission_id)
+            return {n: p.pid for n, p in run.procs.items()} if run else {}
+
+    # ------------------------------------------------------------ MissionSupervisor
+    def launch(self, mission_id: int, scenario: Scenario, *, speed: float | None,
+               fast: bool) -> None:
+        """Attach the mission to the bridge and start the world and one agent per vehicle.
+
+        Raises:
+            SupervisorError: the mission cannot be simulated or a process failed to start.
+        """
+        if scenario.puff_truth is None:
+            raise SupervisorError("puff_truth: a simulated mission needs the true release "
+                                  "(the world process simulates it)")
+        with self._lock:
+            if mission_id in self._runs:
+                raise SupervisorError(f"mission {mission_id} already has agents")
+            run = _Run(mission_id, scenario)
+            self._runs[mission_id] = run
+        try:
+            with self._factory() as db:
+                version = get_mission(db, mission_id).checkpoint_version
+            checkpoints = PublishedCheckpoints(
+                mission_id, version, tuple(c.model_dump() for c in scenario.checkpoints))
+            self.bridge.attach(mission_id, scenario, checkpoints=checkpoints)
+            table = mission_table(zenoh_mission_id(mission_id), self.bridge.agent_endpoint,
+                                  [v.id for v in scenario.vehicles], fast=fast,
+                                  speed=speed or 1.0)
+            self._start_processes(run, table)
+        except Exception as exc:
+            self._end_processes(run, grace_s=2.0)
+            self.bridge.detach(mission_id)
+            with self._lock:
+                self._runs.pop(mission_id, None)
+            if isinstance(exc, SupervisorError):
+                raise
+            raise SupervisorError(f"{type(exc).__name__}: {exc}") from exc
+        self.bridge.record_event(
+            mission_id, EventKind.agents_started,
+            f"started {len(run.procs)} processes", data={
+                "pids": {n: p.pid for n, p in run.procs.items()},
+                "endpoint": self.bridge.agent_endpoint, "fast": fast, "speed": speed,
+                "log_dir": str(self._mission_log_dir(mission_id))})
+        self._wake.set()
+
+    def command(self, mission_id: int, command: Command) -> None:
+        """Send a command to the mission's agents; ``stop`` also ends them after a grace.
+
+        Raises:
+            SupervisorError: the mission has no agents attached here.
+        """
+        with self._lock:
+            run = self._runs.get(mission_id)
+        if run is None:
+            raise SupervisorError(f"mission {mission_id} has no agents under this supervisor")
+        self.bridge.send_command(mission_id, command)
+        if command == "stop":
+            link = self.bridge.link(mission_id)
+            if link is not None:
+                link.ending = True
+            run.stop_requested_s = time.monotonic()
+            self._wake.set()
+
+    # ------------------------------------------------------------ bridge listener
+    def on_vehicle(self, mission_id: int, vehicle_id: str, up: bool) -> None:
+        with self._lock:
+            run = self._runs.get(mission_id)
+            if run is not None:
+                (run.lost.discard if up else run.lost.add)(vehicle_id)
+        self._wake.set()
+
+    def on_world(self, mission_id: int, up: bool) -> None:
+        if not up:
+            with self._lock:
+                run = self._runs.get(mission_id)
+                if run is not None and run.world_over_s is None:
+                    link = self.bridge.link(mission_id)
+                    run.world_over_s = time.monotonic()
+                    run.world_failed = not (link is not None and link.ending)
+        self._wake.set()
+
+    def on_tick(self, mission_id: int, tick: Tick) -> None:
+        if tick.stop:
+            with self._lock:
+                run = self._runs.get(mission_id)
+                if run is not None and run.world_over_s is None:
+                    run.world_over_s = time.monotonic()
+            self._wake.set()
+
+    def on_report(self, mission_id: int, report: AgentReport) -> None:
+        self._wake.set()
+
+    # ------------------------------------------------------------ processes
+    def _mission_log_dir(self, mission_id: int) -> Path:
+        return self.log_dir / f"mission-{mission_id}"
+
+    def _start_processes(self, run: _Run, table: list[ProcessSpec]) -> None:
+        log_dir = self._mission_log_dir(run.mission_id)
+        log_dir.mkdir(parents=True, exist_ok=True)
+        for spec in table:
+            env = dict(os.environ)
+            env.update(dict(spec.env))
+            env.setdefault("PYTHONUNBUFFERED", "1")
+            out = open(log_dir / f"{spec.name.replace(':', '_')}.log", "ab")  # noqa: SIM115
+            # Own session, no parent-death signal: the agents fly on if the service dies.
+            popen = subprocess.Popen(spec.argv, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+            run.procs[spec.name] = _Proc(spec.name, spec.vehicle, popen.pid, popen, out)
+            log.info("mission %s: started %s (pid %d)", run.mission_id, spec.name, popen.pid)
+
+    def _end_processes(self, run: _Run, *, grace_s: float) -> None:
+        for p in run.procs.values():
+            p.signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline and any(p.poll() is None for p in run.procs.values()):
+            time.sleep(0.05)
+        for p in run.procs.values():
+            if p.poll() is None:
+                log.warning("mission %s: %s did not stop; killing it", run.mission_id,
+                            p.spec_name)
+                p.signal(signal.SIGKILL)
+                if p.popen is not None:
+                    with contextlib.suppress(subprocess.TimeoutExpired):
+                        p.popen.wait(timeout=5)
+                p.poll()
+
+    # ------------------------------------------------------------ restart
+    def resume_missions(self) -> list[int]:
+        """Adopt the missions the database has running or paused (after a restart)."""
+        with self._factory() as db:
+            missions = list(db.scalars(select(Mission).where(
+                Mission.status.in_([s.value for s in ACTIVE_STATUSES]))))
+            resumed = []
+            for m in missions:
+                if m.id in self._runs:
+                    continue
+                try:
+                    self._adopt(db, m)
+                    resumed.append(m.id)
+                except (ScenarioError, SupervisorError, ConnectionError) as exc:
+                    log.error("mission %s cannot be resumed: %s", m.id, exc)
+        return resumed
+
+    def _adopt(self, db: Session, mission: Mission) -> None:
+        scenario = parse_scenario(mission.scenario)
+        started = db.scalars(select(Event).where(
+            Event.mission_id == mission.id, Event.kind == EventKind.agents_started)
+            .order_by(Event.id.desc())).first()
+        run = _Run(mission.id, scenario, adopted=True)
+        needle = f"--mission {zenoh_mission_id(mission.id)} "
+        pids = (started.data or {}).get("pids", {}) if started is not None else {}
+        for name, pid in pids.items():
+            vehicle = name.split(":", 1)[1] if name.startswith("agent:") else None
+            proc = _Proc(name, vehicle, int(pid))
+            if not _cmdline_has(int(pid), needle):
+                proc.returncode = -1  # gone (or the pid is someone else's now)
+                proc.reported = True
+            run.procs[name] = proc
+        alive = {v.vehicle_id: v.alive for v in mission.vehicles}
+        with self._lock:
+            self._runs[mission.id] = run
+        checkpoints = PublishedCheckpoints(
+            mission.id, mission.checkpoint_version,
+            tuple(c.document() for c in mission.checkpoints))
+        self.bridge.attach(mission.id, scenario, alive=alive)
+        link = self.bridge.link(mission.id)
+        if link is not None:  # deliver the current set again, without a new event
+            self.bridge._send_checkpoints(link, checkpoints, record=False)
+        self.bridge.record_event(mission.id, EventKind.resumed,
+                                 "service restarted; mission resumed",
+                                 data={"processes_found": sorted(
+                                     n for n, p in run.procs.items() if p.returncode is None)})
+        self.bridge.backfill_later(mission.id, delay_s=1.0)
+        log.info("mission %s resumed after a restart", mission.id)
+
+    # ------------------------------------------------------------ watching
+    def _watch(self) -> None:
+        while not self._stop.is_set():
+            self._wake.wait(self.poll_s)
+            self._wake.clear()
+            with self._lock:
+                runs = [r for r in self._runs.values() if not r.finalizing]
+            for run in runs:
+                try:
+                    self._check(run)
+                except Exception:
+                    log.exception("watching mission %s failed", run.mission_id)
+
+    def _check(self, run: _Run) -> None:
+        now = time.monotonic()
+        link = self.bridge.link(run.mission_id)
+        for p in run.procs.values():
+            rc = p.poll()
+            if rc is None or p.reported:
+                continue
+            p.reported = True
+            if p.vehicle is not None:
+                ending = link is not None and link.ending
+                if not ending or rc not in (0, -1):
+                    self.bridge.mark_vehicle(
+                        run.mission_id, p.vehicle, up=False,
+                        reason=f"agent process exited with status {rc}", data={"exit": rc})
+            elif p.spec_name == "world" and run.world_over_s is None:
+                run.world_over_s = now
+                run.world_failed = rc != 0 and not (link is not None and link.ending)
+        if run.adopted and not run.checked_restart and now - run.started_s > \
+                self.restart_grace_s and link is not None:
+            run.checked_restart = True
+            with link.lock:
+                silent = [v for v, up in link.alive.items() if up]
+            heard = self._alive_tokens(run)
+            for vid in silent:
+                if vid not in heard:
+                    self.bridge.mark_vehicle(run.mission_id, vid, up=False,
+                                             reason="not heard after the service restarted")
+        if run.stop_requested_s is not None:
+            if now - run.stop_requested_s >= self.stop_grace_s:
+                self._finalize(run, failed=False, message="stopped by the operator")
+            return
+        if run.world_over_s is not None:
+            waiting = self._agents_to_hear(run)
+            if not waiting or now - run.world_over_s >= self.report_wait_s:
+                lost_all = bool(run.lost) and run.lost >= {v.id for v in run.scenario.vehicles}
+                failed = run.world_failed or lost_all
+                why = ("the world process ended before the mission did" if run.world_failed
+                       else "every vehicle was lost" if lost_all else "mission complete")
+                self._finalize(run, failed=failed, message=why)
+
+    def _alive_tokens(self, run: _Run) -> set[str]:
+        link = self.bridge.link(run.mission_id)
+        if link is None:
+            return set()
+        with link.lock:
+            return {v for v, up in link.alive.items() if up}
+
+    def _agents_to_hear(self, run: _Run) -> list[str]:
+        """Live agents whose report has not arrived and whose process still runs."""
+        link = self.bridge.link(run.mission_id)
+        reports = set(link.reports) if link is not None else set()
+        out = []
+        for v in run.scenario.vehicles:
+            if v.id in reports or v.id in run.lost:
+                continue
+            p = run.procs.get(f"agent:{v.id}")
+            if p is not None and p.poll() is not None:
+                continue
+            out.append(v.id)
+        return out
+
+    def _finalize(self, run: _Run, *, failed: bool, message: str) -> None:
+        run.finalizing = True
+        t = threading.Thread(target=self._finish, args=(run, failed, message), daemon=True,
+                             name=f"skyplume-finish-{run.mission_id}")
+        self._finalizers.append(t)
+        t.start()
+
+    def _finish(self, run: _Run, failed: bool, message: str) -> None:
+        mid = run.mission_id
+        link = self.bridge.link(mid)
+        if link is not None:
+            link.ending = True
+        self._end_processes(run, grace_s=5.0)
+        try:
+            self.bridge.writer.flush(timeout_s=30.0)
+            with self._factory() as db:
+                doc = mission_result(db, mid, run.scenario)
+                store_result(db, mid, doc)
+                mission = get_mission(db, mid)
+                status = mission.status
+                if MissionStatus(status) in ACTIVE_STATUSES:
+                    status = lifecycle.finish(db, mid, failed=failed, message=message).status
+            self.bridge.hub.publish(mid, "mission", {"status": status, "message": message,
+                                                      "has_result": True})
+            log.info("mission %s %s: %s", mid, status, message)
+        except (ServiceError, Exception):
+            log.exception("finishing mission %s failed", mid)
+            with self._factory() as db, contextlib.suppress(ServiceError):
+                if MissionStatus(get_mission(db, mid).status) in ACTIVE_STATUSES:
+                    lifecycle.finish(db, mid, failed=True, message=f"result failed: {message}")
+        finally:
+            self.bridge.detach(mid)
+            with self._lock:
+                self._runs.pop(mid, None)
+
