@@ -11,7 +11,8 @@ quadrature, ``sigma = sqrt((c/alpha)^2 + sigma_floor^2)`` -- the standard
 "relative + absolute" noise model of a real gas sensor. Above about
 ``alpha * sigma_floor`` it is the thesis' model; below it the weight saturates at
 ``1/sigma_floor``, so readings far outside the puff carry (correctly) almost no
-information. See docs/numerics.md for the choice of the default floor.
+information. The default floor, 1e-5 kg/m^3, was chosen by a closed-loop
+measurement (docs/numerics.md, "Sensor floor").
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class SensorModel:
     """
 
     snr: float = 1000.0
-    sigma_floor_kg_m3: float = 1e-6
+    sigma_floor_kg_m3: float = 1e-5
     simulate_floor: bool = False
 
     def __post_init__(self) -> None:

@@ -80,7 +80,9 @@ def test_future_rows_are_weighted_like_past_rows() -> None:
     future = weighted_sensitivities(THETA, pts, CONSTS, SENSOR)  # weighted at the prediction
     np.testing.assert_allclose(future, past, rtol=1e-9)
     unweighted = sensitivities(THETA, pts, CONSTS) * default_scale(THETA)
-    ratio = np.linalg.norm(unweighted) / np.linalg.norm(future)
+    # against the thesis' own noise model sigma = C / alpha (no floor)
+    thesis = weighted_sensitivities(THETA, pts, CONSTS, SensorModel(sigma_floor_kg_m3=1e-300))
+    ratio = np.linalg.norm(unweighted) / np.linalg.norm(thesis)
     assert ratio < 1e-4  # what (3.30) as printed would add
 
 

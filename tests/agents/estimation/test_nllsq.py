@@ -183,7 +183,10 @@ def test_warm_start_at_the_optimum_stays_there() -> None:
     v = SENSOR.simulate(concentration(THETA, pts, CONSTS), np.random.default_rng(5))
     r1 = estimate(pts, v, THETA, consts=CONSTS, sensor=SENSOR)
     r2 = estimate(pts, v, r1.theta_hat, consts=CONSTS, sensor=SENSOR)
-    np.testing.assert_allclose(r2.theta_hat, r1.theta_hat, rtol=1e-7, atol=1e-7)
+    # the restart moves the estimate by a negligible fraction of its own uncertainty
+    std = np.sqrt(np.diag(r1.covariance))
+    np.testing.assert_array_less(np.abs(r2.theta_hat - r1.theta_hat), 1e-4 * std + 1e-9)
+    assert r2.cost <= r1.cost * (1 + 1e-9)
     assert r2.iterations <= r1.iterations
 
 
