@@ -17,8 +17,7 @@ import msgspec
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from agents.agent.report import AgentReport
-from agents.protocol.messages import CheckpointSpec, Estimate, Measurement
+from agents.protocol.messages import AgentReport, CheckpointSpec, Estimate, Measurement
 from agents.protocol.scenario import Scenario
 from backend.models import Estimate as EstimateRow
 from backend.models import Event, EventKind, Telemetry

@@ -54,18 +54,17 @@ class MissionService:
         Raises:
             ConnectionError: the Zenoh session could not be opened.
         """
-        if self._started:
-            return
         if loop is not None:
             self.hub.bind(loop)
-        self.bridge.start()
+        if self._started:
+            return
+        self.bridge.start()  # idempotent: ``skyplume serve`` opens it early to fail fast
         self.supervisor.start()
         self._started = True
 
     def close(self) -> None:
         """Stop watching (ending the agents if configured), flush ingest, close Zenoh."""
-        if not self._started:
-            return
-        self._started = False
-        self.supervisor.close(stop_agents=self.stop_agents_on_close)
+        if self._started:
+            self._started = False
+            self.supervisor.close(stop_agents=self.stop_agents_on_close)
         self.bridge.close()

@@ -36,6 +36,7 @@ import signal
 import subprocess
 import threading
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -43,8 +44,7 @@ from typing import IO
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from agents.agent.report import AgentReport
-from agents.protocol.messages import Tick
+from agents.protocol.messages import AgentReport, Tick
 from agents.protocol.scenario import Scenario, ScenarioError, parse_scenario
 from backend.bridge.bridge import ZenohBridge, zenoh_mission_id
 from backend.core.ports import Command, PublishedCheckpoints, SupervisorError
@@ -124,6 +124,8 @@ class _Run:
     finalizing: bool = False
     lost: set[str] = field(default_factory=set)
     checked_restart: bool = False
+    backfill_s: float = field(default_factory=time.monotonic)
+    backfill: Future[int] | None = None
 
 
 class AgentSupervisor:
@@ -140,12 +142,14 @@ class AgentSupervisor:
             their processes are ended [s].
         restart_grace_s: after a restart, how long a vehicle the database knew
             alive may take to show its token before it counts as lost [s].
+        backfill_period_s: how often a flying mission's stored measurements are
+            checked for holes (filled from the agents' history) [s].
     """
 
     def __init__(self, session_factory: sessionmaker[Session], bridge: ZenohBridge, *,
                  log_dir: Path = Path("./data/agents"), poll_s: float = 0.2,
                  report_wait_s: float = 10.0, stop_grace_s: float = 2.0,
-                 restart_grace_s: float = 5.0) -> None:
+                 restart_grace_s: float = 5.0, backfill_period_s: float = 3.0) -> None:
         self._factory = session_factory
         self.bridge = bridge
         bridge.listener = self
@@ -154,6 +158,7 @@ class AgentSupervisor:
         self.report_wait_s = report_wait_s
         self.stop_grace_s = stop_grace_s
         self.restart_grace_s = restart_grace_s
+        self.backfill_period_s = backfill_period_s
         self._runs: dict[int, _Run] = {}
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -405,6 +410,11 @@ class AgentSupervisor:
                 if vid not in heard:
                     self.bridge.mark_vehicle(run.mission_id, vid, up=False,
                                              reason="not heard after the service restarted")
+        if (run.world_over_s is None and now - run.backfill_s >= self.backfill_period_s
+                and (run.backfill is None or run.backfill.done())):
+            run.backfill_s = now
+            with contextlib.suppress(RuntimeError):  # the bridge is closing
+                run.backfill = self.bridge.backfill_later(run.mission_id, only_if_gaps=True)
         if run.stop_requested_s is not None:
             if now - run.stop_requested_s >= self.stop_grace_s:
                 self._finalize(run, failed=False, message="stopped by the operator")

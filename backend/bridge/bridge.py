@@ -51,9 +51,10 @@ import zenoh
 from sqlalchemy.orm import Session, sessionmaker
 
 from agents.agent.mission import serve_mission
-from agents.agent.report import AgentEvent, AgentReport
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
+    AgentEvent,
+    AgentReport,
     CheckpointSet,
     CheckpointSpec,
     Command,
@@ -543,8 +544,26 @@ class ZenohBridge:
                     out[vid] = s.gaps[0][0] - 1 if s.gaps else int(s.last or 0)
         return out
 
-    def backfill(self, mission_id: int) -> int:
+    def has_gaps(self, mission_id: int, stream: str = "measurements") -> bool:
+        """Some vehicle's stored sequence numbers of ``stream`` have a hole."""
+        link = self._links.get(mission_id)
+        if link is None:
+            return False
+        with self._factory() as db:
+            for vid in sorted(link.vehicles):
+                s = sequence_gaps(db, stream, mission_id, vid)
+                if s.gaps or (s.first is not None and s.first > 0):
+                    return True
+        return False
+
+    def backfill(self, mission_id: int, *, only_if_gaps: bool = False) -> int:
         """Fetch the measurements the database lacks from the live agents' history.
+
+        Args:
+            mission_id: the mission.
+            only_if_gaps: skip the queries when no stored sequence has a hole
+                (the periodic check; after a restart the hole appears with the
+                first new measurement).
 
         Returns:
             The number of measurements stored by the back-fill.
@@ -553,6 +572,8 @@ class ZenohBridge:
         if link is None:
             return 0
         self.writer.flush()
+        if only_if_gaps and not self.has_gaps(mission_id):
+            return 0
         have = self.contiguous(mission_id)
         with link.lock:
             live = sorted(v for v, up in link.alive.items() if up)
@@ -580,14 +601,15 @@ class ZenohBridge:
                         data={"stored": stored, "from": asked})
         return stored
 
-    def backfill_later(self, mission_id: int, delay_s: float = 0.0) -> Future[int]:
+    def backfill_later(self, mission_id: int, delay_s: float = 0.0, *,
+                       only_if_gaps: bool = False) -> Future[int]:
         """Run :meth:`backfill` on the bridge's worker thread (never on a Zenoh thread)."""
 
         def job() -> int:
             if delay_s > 0 and self._stop.wait(delay_s):
                 return 0
             try:
-                return self.backfill(mission_id)
+                return self.backfill(mission_id, only_if_gaps=only_if_gaps)
             except Exception:
                 log.exception("back-fill of mission %s failed", mission_id)
                 return 0

@@ -13,8 +13,7 @@ from typing import Any
 
 import msgspec
 
-from agents.agent.report import AgentEvent
-from agents.protocol.messages import Estimate, Measurement, Penalties, State, Waypoints
+from agents.protocol.messages import AgentEvent, Estimate, Measurement, Penalties, State, Waypoints
 
 #: Zenoh registry name -> database stream name (:data:`backend.models.STREAMS`).
 STREAM_OF_KEY = {

@@ -1,9 +1,12 @@
 """``skyplume serve``: the mission service on http://127.0.0.1:8000 (what ``make run`` starts).
 
 Applies the database migrations, makes sure the demo mission (thesis Table 4.1)
-exists, then serves the REST API (``/api``, OpenAPI at ``/docs``) with uvicorn.
-The Zenoh router, the agent launcher and the viser scene arrive with the
-bridge; until then launching a mission answers 501.
+exists, opens the service's Zenoh session (an in-process router listening on
+``tcp/127.0.0.1:7447``, multicast scouting off; or a peer / client of an
+external router) and serves the REST API (``/api``, OpenAPI at ``/docs``, live
+WebSocket per mission) with uvicorn. Missions that were flying when the
+service last stopped are resumed. ``--no-zenoh`` serves the API alone
+(launching then answers 501).
 """
 
 from __future__ import annotations
@@ -23,6 +26,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
     p.add_argument("--database-url", default=None, help="overrides DATABASE_URL")
     p.add_argument("--no-demo", action="store_true", help="do not create the demo mission")
+    p.add_argument("--zenoh-mode", choices=["router", "peer", "client"], default=None,
+                   help="the service's Zenoh session (default router; env SKYPLUME_ZENOH_MODE)")
+    p.add_argument("--zenoh-listen", default=None, metavar="ENDPOINTS",
+                   help="comma-separated listen endpoints (default tcp/127.0.0.1:7447)")
+    p.add_argument("--zenoh-connect", default=None, metavar="ENDPOINTS",
+                   help="comma-separated endpoints to connect to (an external router)")
+    p.add_argument("--no-zenoh", action="store_true",
+                   help="no Zenoh bridge and no agent launcher (REST API only)")
     p.add_argument("--log-level", default="info",
                    choices=["critical", "error", "warning", "info", "debug"])
 
@@ -39,15 +50,21 @@ def run(args: argparse.Namespace) -> int:
     from backend.demo import ensure_demo_mission
     from backend.main import create_app
     from backend.models import ApiToken
+    from backend.service import MissionService
 
     if not 0 < args.port < 65536:
         raise CliError("--port must be 1..65535")
+    overrides: dict[str, object] = {}
+    if args.database_url:
+        overrides["database_url"] = args.database_url
+    if args.zenoh_mode:
+        overrides["zenoh_mode"] = args.zenoh_mode
+    if args.zenoh_listen is not None:
+        overrides["zenoh_listen"] = args.zenoh_listen
+    if args.zenoh_connect is not None:
+        overrides["zenoh_connect"] = args.zenoh_connect
     try:
-        base = Settings()
-        settings = (base.model_copy(update={"database_url": args.database_url})
-                    if args.database_url else base)
-        if args.database_url:
-            Settings(database_url=args.database_url)  # validate the override
+        settings = Settings(**overrides)  # type: ignore[arg-type]
     except ValidationError as exc:
         raise CliError(str(exc.errors()[0]["msg"]).removeprefix("Value error, ")) from None
     engine = create_db_engine(settings.database_url)
@@ -66,10 +83,23 @@ def run(args: argparse.Namespace) -> int:
         engine.dispose()
         raise CliError(f"demo scenario missing: {exc.filename} (use --no-demo)") from None
 
-    app = create_app(settings.model_copy(update={"migrate_on_start": False}), engine=engine)
+    service = None
+    if not args.no_zenoh:
+        service = MissionService(settings, engine)
+        try:
+            service.bridge.start()
+        except ConnectionError as exc:
+            engine.dispose()
+            raise CliError(f"zenoh: {exc}") from None
+    app = create_app(settings.model_copy(update={"migrate_on_start": False}), engine=engine,
+                     service=service)
     url = f"http://{args.host}:{args.port}"
     print(f"skyplume serve: {url}/api (docs {url}/docs), database {settings.backend_name}",
           flush=True)
+    if service is not None:
+        listen = ",".join(settings.zenoh_listen) or "-"
+        print(f"zenoh {settings.zenoh_mode}: listening on {listen}; agents connect to "
+              f"{settings.agent_endpoint()}", flush=True)
     if demo is not None:
         print(f"demo mission #{demo.id} {demo.name!r} ({demo.status})", flush=True)
     if not has_operator and settings.bootstrap_token is None:
@@ -77,5 +107,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
     finally:
+        if service is not None:
+            service.close()  # no-op when the lifespan closed it already
         engine.dispose()
     return 0
