@@ -86,7 +86,15 @@ class AgentOptions:
         history_timeout_s: timeout of a history query [s].
         history_retry_ticks: re-query a teammate in range this often while
             the store has gaps.
-        deterministic_budget: give the MPC a constant budget clock (``--fast``).
+        deterministic_budget: lockstep (``--fast``): the MPC gets a constant
+            budget clock and a deterministic work limit instead of wall-clock
+            limits, so a seeded run does not depend on the machine's speed or load.
+        fast_mip_work_checks: that work limit (:attr:`MpcSettings.mip_work_checks`;
+            2 ~ 100 ms of HiGHS improving the heuristic start on Table 4.1).
+        fast_safety_limit_s: wall-clock limits of HiGHS and of the heuristic's
+            LPs in that mode [s]: a guard against a hung solver only, far
+            above what the work limit allows (if one binds, determinism is lost
+            and the MPC logs a time-limit status).
         linger_s: wait before closing so the report gets out [s].
     """
 
@@ -95,6 +103,8 @@ class AgentOptions:
     history_timeout_s: float = 2.0
     history_retry_ticks: int = 5
     deterministic_budget: bool = False
+    fast_mip_work_checks: int = 2
+    fast_safety_limit_s: float = 30.0
     linger_s: float = 0.3
 
 
@@ -200,7 +210,11 @@ class AgentProcess:
         self.port = port
         self.options = options or AgentOptions()
         self._timer = timer
-        settings = settings_from_scenario(scenario, vehicle_id)
+        o = self.options
+        fast = ({"mip_work_checks": o.fast_mip_work_checks,
+                 "time_limit_s": o.fast_safety_limit_s, "lp_time_limit_s": o.fast_safety_limit_s}
+                if o.deterministic_budget else None)
+        settings = settings_from_scenario(scenario, vehicle_id, mpc_overrides=fast)
         budget = (lambda: 0.0) if self.options.deterministic_budget else None
         self.cascade = Cascade(settings, timer=timer, mpc_budget_clock=budget)
         self.comm = CommModel.from_scenario(scenario)

@@ -657,6 +657,7 @@ class Milp:
         random_seed: int = 0,
         relax: bool = False,
         options: Mapping[str, bool | int | float | str] | None = None,
+        work_limit_checks: int | None = None,
     ) -> MilpResult:
         """Solve with HiGHS; never raises for solver failures (status ``error``).
 
@@ -673,6 +674,12 @@ class Milp:
             random_seed: HiGHS ``random_seed`` (runs are deterministic for a seed).
             relax: solve the LP relaxation instead (integrality dropped).
             options: further HiGHS options by name (e.g. ``mip_heuristic_effort``).
+            work_limit_checks: deterministic work limit of a MIP: interrupt HiGHS
+                at its ``work_limit_checks``-th limit check (the MIP interrupt
+                callback, run at fixed points of the algorithm: root separation
+                rounds, nodes, ...), so that where it stops does not depend on
+                the machine's speed. ``None``: no such limit. (``mip_max_nodes``
+                does not bound the root node, where small MILPs spend their time.)
 
         Returns:
             A :class:`MilpResult`.
@@ -703,11 +710,28 @@ class Milp:
                     raise ValueError("partial_start: idx and values differ in size")
                 if h.setSolution(int(pidx.size), pidx, pval) == highspy.HighsStatus.kError:
                     logger.debug("HiGHS rejected the partial MIP start")
+            if work_limit_checks is not None and not relax:
+                _interrupt_after(h, int(work_limit_checks))
             h.run()
         except Exception as exc:  # noqa: BLE001 - a solver failure must not reach the loop
             logger.warning("MILP solve failed: %s", exc)
             return MilpResult("error", None, float("nan"), INF, 0.0, 0, str(exc))
         return _result(h, self._ncols)
+
+
+def _interrupt_after(h: Any, checks: int) -> None:
+    """Make HiGHS stop at its ``checks``-th MIP limit check (status: interrupted)."""
+    if checks < 1:
+        raise ValueError(f"work_limit_checks must be >= 1, got {checks}")
+    count = [0]
+
+    def callback(_type: Any, _msg: str, _out: Any, data_in: Any, _user: Any) -> None:
+        count[0] += 1
+        if count[0] >= checks and data_in is not None:
+            data_in.user_interrupt = True
+
+    h.setCallback(callback, None)
+    h.startCallback(highspy.cb.HighsCallbackType.kCallbackMipInterrupt)
 
 
 def _result(h: Any, ncols: int) -> MilpResult:

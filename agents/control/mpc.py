@@ -128,6 +128,13 @@ class MpcSettings:
             small; the limit only guards against pathological cases).
         threads: HiGHS threads.
         domain_lb_m, domain_ub_m: optional domain box [m] for predicted positions.
+        mip_work_checks: optional deterministic work limit of HiGHS: it is
+            interrupted at its ``mip_work_checks``-th MIP limit check (see
+            :meth:`~agents.control.milp.Milp.solve` ``work_limit_checks``;
+            ``None``: none). With a constant budget clock (lockstep simulation)
+            and a ``time_limit_s`` that never binds, a step's result does not
+            depend on the machine's speed or load. About 50 ms per check on the
+            Table 4.1 subsystem (2 checks ~ the 100 ms design budget).
     """
 
     dt_s: float = 1.0
@@ -162,6 +169,7 @@ class MpcSettings:
     threads: int = 1
     domain_lb_m: tuple[float, float, float] | None = None
     domain_ub_m: tuple[float, float, float] | None = None
+    mip_work_checks: int | None = None
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
@@ -172,6 +180,8 @@ class MpcSettings:
             raise ValueError(f"max_subsystem must be >= 1, got {self.max_subsystem}")
         if not self.time_limit_s >= 0:
             raise ValueError(f"time_limit_s must be >= 0, got {self.time_limit_s}")
+        if self.mip_work_checks is not None and self.mip_work_checks < 1:
+            raise ValueError(f"mip_work_checks must be >= 1 or None, got {self.mip_work_checks}")
         if self.collision not in ("hard", "soft", "off"):
             raise ValueError(f"collision must be hard/soft/off, got {self.collision!r}")
         if not self.collision_margin_m >= 0:
@@ -588,7 +598,7 @@ class MpcController:
         else:
             limit = max(remaining, st.min_solve_s)
             res = prob.solve(time_limit_s=limit, mip_rel_gap=st.mip_rel_gap, mip_start=start,
-                             threads=st.threads)
+                             threads=st.threads, work_limit_checks=st.mip_work_checks)
             if res.status != "optimal":
                 self._overrun.append(self._clock() - t_solve - limit)
         t_end = self._clock()

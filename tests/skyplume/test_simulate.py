@@ -114,6 +114,27 @@ def test_seeded_fast_run_is_reproducible(tmp_path: Path) -> None:
     assert other["theta_hat"] != r1["theta_hat"]  # the seed matters
 
 
+def test_seeded_fast_run_with_checkpoints_is_reproducible(tmp_path: Path) -> None:
+    """MILPs with binaries every step: --fast must not depend on wall-clock limits.
+
+    The scenario's 60 ms budget is below what HiGHS needs for this MILP, so
+    a wall-clock limit would make the plans depend on the machine's load; in
+    lockstep the MPC uses a deterministic work limit instead.
+    """
+    cps = [{"id": "c0", "position": [-20, 10, 10], "penalty": 20},
+           {"id": "c1", "position": [15, -20, 10], "penalty": 10},
+           {"id": "c2", "position": [30, 25, 15], "penalty": 5}]
+    sc = small([quad("a", -10, -10), quad("b", 10, 10)], duration=8, checkpoints=cps,
+               objectives={"waypoints": True, "checkpoints": True},
+               mpc={"horizon": 6, "time_limit": 0.06})
+    r1 = run_simulation(sc, _opts(tmp_path / "1"))
+    r2 = run_simulation(sc, _opts(tmp_path / "2"))
+    assert r1["first_visit"]  # checkpoints were planned and visited
+    assert r1["trajectories"] == r2["trajectories"]
+    assert r1["first_visit"] == r2["first_visit"]
+    assert r1["theta_hat"] == r2["theta_hat"]
+
+
 def test_teammate_met_later_hands_over_what_was_missed(tmp_path: Path) -> None:
     cps = [{"id": "mid", "position": [0, 0, 10], "penalty": 50}]
     sc = small([quad("a", -90, 0), quad("b", 90, 0)], duration=16, checkpoints=cps,
