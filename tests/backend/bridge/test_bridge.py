@@ -260,7 +260,7 @@ def test_backfill_fills_the_holes_from_the_agents_history(
     assert asked[-1].have == {"uav0": 1, "uav1": -1}
     with make_session_factory(engine)() as db:
         for vid, n in (("uav0", 6), ("uav1", 3)):
-            s = sequence_gaps(db, "measurements", mission_id, vid)
-            assert (s.count, s.gaps) == (n, ()), vid
+            summary = sequence_gaps(db, "measurements", mission_id, vid)
+            assert (summary.count, summary.gaps) == (n, ()), vid
     assert not bridge.has_gaps(mission_id)
     assert bridge.backfill(mission_id, only_if_gaps=True) == 0
