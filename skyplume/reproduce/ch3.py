@@ -446,12 +446,11 @@ def _plot_hetero(spec: FigureSpec, doc: dict[str, Any],
 FIG3_5 = FigureSpec(
     name="fig3.5",
     title="Fig. 3.5: RMSE of joint waypoint designs with A-, D-, E-optimality, 1/2/3 quadrotors",
-    default_runs=40, thesis_runs=60,
+    default_runs=60, thesis_runs=60,
     configs=tuple(Config(f"{c}-optimal, {n} UAV", vehicles=n, criterion=c)
                   for n in (1, 2, 3) for c in ("A", "D", "E")),
     panels=tuple((f"$n_V$ = {n}", tuple(range(3 * k, 3 * k + 3))) for k, n in enumerate((1, 2, 3))),
-    note="default 40 runs per curve instead of the thesis' 60 to keep the 9-curve figure "
-         "around 10 min on 2 cores; --runs 60 for the thesis' count",
+    note="60 runs per curve as the thesis",
 )
 
 FIG3_8 = FigureSpec(
