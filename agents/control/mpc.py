@@ -450,6 +450,147 @@ def _coast_plan(model: DoubleIntegrator, state: ArrayLike, u0: FloatArray, *, dt
     return v1, u0, plan
 
 
+# ---------------------------------------------------- cooperative fallback
+def _braking_samples(model: DoubleIntegrator, state: ArrayLike, *, dt_s: float, horizon: int,
+                     samples: int) -> FloatArray:
+    """Positions ``(horizon * samples + 1, dim)`` of the continuous braking
+    manoeuvre of :func:`safe_command` (``u = clip(-v / dt, +-u_max)`` held over
+    each step), sampled ``samples`` times per step."""
+    dim = model.dim
+    x = np.asarray(state, dtype=float)
+    p, v = x[:dim].copy(), x[dim:2 * dim].copy()
+    um = model.spec.u_max
+    tau = np.linspace(0.0, dt_s, samples + 1)[1:]
+    out = [p.copy()]
+    for _ in range(horizon):
+        u = np.clip(-v / dt_s, -um, um)
+        out.extend(p[None] + tau[:, None] * v[None] + 0.5 * tau[:, None] ** 2 * u[None])
+        p = p + dt_s * v + 0.5 * dt_s * dt_s * u
+        v = v + dt_s * u
+    return np.asarray(out)
+
+
+def separating_plane(first: VehicleView, second: VehicleView, *, dt_s: float, horizon: int,
+                     n_d: int, samples: int = 4) -> tuple[FloatArray, float, float]:
+    """A plane that splits the space between two double-integrator vehicles,
+    computed the same way by both (the pair is ordered by ``vehicle_id``).
+
+    Candidates: the unit directions of the distance linearization and the
+    current difference direction. The chosen unit normal ``g`` maximizes the
+    gap ``min g . p_lo(t) - max g . p_hi(t)`` between both vehicles' braking
+    manoeuvres over the horizon (``lo`` the smaller id); the plane lies
+    midway, at ``g . p = s``. Both vehicles see the same two states, so they
+    pick the same plane: whatever each then does inside its own half-space,
+    the pair is separated by ``g . (p_lo - p_hi)``.
+
+    Returns:
+        ``(g, s, gap)`` with ``g`` pointing from ``hi`` to ``lo``; ``gap`` [m]
+        is the braking manoeuvres' separation along ``g``.
+    """
+    lo, hi = sorted((first, second), key=lambda v: v.vehicle_id)
+    assert isinstance(lo.model, DoubleIntegrator) and isinstance(hi.model, DoubleIntegrator)
+    b_lo = _braking_samples(lo.model, lo.state, dt_s=dt_s, horizon=horizon, samples=samples)
+    b_hi = _braking_samples(hi.model, hi.state, dt_s=dt_s, horizon=horizon, samples=samples)
+    cand = [np.asarray(directions(lo.model.dim, n_d), dtype=float)]
+    diff = lo.position_m - hi.position_m
+    nrm = float(np.linalg.norm(diff))
+    if nrm > 1e-9:
+        cand.append((diff / nrm)[None])
+    g_all = np.concatenate(cand, axis=0)
+    proj_lo = b_lo @ g_all.T  # (M, G)
+    proj_hi = b_hi @ g_all.T
+    gaps = proj_lo.min(axis=0) - proj_hi.max(axis=0)
+    n = int(np.argmax(gaps))
+    s = 0.5 * (float(proj_lo[:, n].min()) + float(proj_hi[:, n].max()))
+    return g_all[n].copy(), s, float(gaps[n])
+
+
+def cooperative_fallback(own: VehicleView, teammates: Sequence[VehicleView], *, dt_s: float,
+                         horizon: int, n_d: int, d_col_m: float, margin_m: float,
+                         samples: int = 4, violation_weight: float = 1.0e4,
+                         domain: tuple[tuple[float, float, float] | None,
+                                       tuple[float, float, float] | None] = (None, None),
+                         time_limit_s: float = 0.05, threads: int = 1,
+                         ) -> tuple[FloatArray, FloatArray, FloatArray, float] | None:
+    """A safe command consistent between vehicles that both need one.
+
+    For every double-integrator teammate that could come within ``d_col_m``
+    of the own vehicle over the horizon, both vehicles compute the same
+    :func:`separating_plane`; the own vehicle then plans (one LP) to stay in
+    its half-space, ``d_col / 2 + margin / 2`` from the plane, at ``samples``
+    points of every step of the continuous double-integrator motion (plus the
+    bound on the curvature between samples), tracking its braking manoeuvre.
+    The rows are soft (cost ``violation_weight`` per metre inside
+    ``d_col / 2``, a hundredth of it inside the margin), so the LP is always
+    feasible; when the braking manoeuvres are separated by ``d_col + margin``
+    along the plane, braking itself is the optimum. Two vehicles that both fall
+    back at the same step therefore keep ``d_col`` apart whatever the other does
+    inside its own half-space -- unlike independent evasive moves, which can
+    choose the same side.
+
+    Returns:
+        ``(velocity after one step, first control, positions (N+1, dim),
+        worst planned clearance [m])`` or ``None`` (other kinds, LP failure).
+    """
+    model = own.model
+    if not isinstance(model, DoubleIntegrator):
+        return None
+    dim = model.dim
+    vm = float(np.max(model.spec.v_max))
+    planes: list[tuple[FloatArray, float]] = []
+    for tm in teammates:
+        if (tm.vehicle_id == own.vehicle_id or not isinstance(tm.model, DoubleIntegrator)
+                or tm.model.dim != dim):
+            continue
+        reach = (vm + float(np.max(tm.model.spec.v_max))) * dt_s * horizon + d_col_m + margin_m
+        if float(np.linalg.norm(tm.position_m - own.position_m)) > reach:
+            continue
+        g, s, _ = separating_plane(own, tm, dt_s=dt_s, horizon=horizon, n_d=n_d,
+                                   samples=samples)
+        if own.vehicle_id > tm.vehicle_id:  # own is "hi": keep g . p <= s - ...
+            g, s = -g, -s
+        planes.append((g, s))
+    x0 = np.asarray(own.state, dtype=float)
+    ref = _braking_samples(model, x0, dt_s=dt_s, horizon=horizon, samples=1)
+    m = Milp()
+    dlb, dub = domain
+    vv = model.add_to(m, horizon=horizon, dt_s=dt_s, x0=x0,
+                      pos_lb=None if dlb is None else np.asarray(dlb),
+                      pos_ub=None if dub is None else np.asarray(dub))
+    assert vv.vel is not None
+    m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-ref[1:].ravel(), weight=1.0)
+    tau = np.linspace(0.0, dt_s, samples + 1)[1:]
+    # between samples the motion is a parabola with curvature |g . u| <= |u|
+    sag = float(np.linalg.norm(model.spec.u_max)) * (dt_s / samples) ** 2 / 8.0
+    for g, s in planes:
+        need = s + 0.5 * d_col_m + sag
+        e1 = m.add_vars((horizon, samples), lb=0.0, cost=violation_weight)
+        e2 = m.add_vars((horizon, samples), lb=0.0, ub=0.5 * margin_m,
+                        cost=violation_weight / 100.0)
+        for k in range(horizon):
+            for j, t in enumerate(tau):
+                # g . (p_k + t v_k + t^2/2 u_k) + e1 + e2 >= need + margin / 2
+                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k],
+                                      [e1[k, j], e2[k, j]]])
+                cof = np.concatenate([g, t * g, 0.5 * t * t * g, [1.0, 1.0]])
+                m.add_row(idx, cof, lb=need + 0.5 * margin_m)
+    res = m.solve(time_limit_s=time_limit_s, threads=threads)
+    if res.status != "optimal" or res.x is None:
+        logger.debug("cooperative fallback LP: %s (%s)", res.status, res.message)
+        return None
+    x = res.x
+    u0 = np.clip(x[vv.ctrl[0]], -model.spec.u_max, model.spec.u_max)
+    # planned clearance: the own distance to every plane, doubled
+    worst = math.inf
+    pos, vel, ctrl = x[vv.pos], x[vv.vel], x[vv.ctrl]
+    for g, s in planes:
+        for k in range(horizon):
+            pk = (pos[k][None] + tau[:, None] * vel[k][None]
+                  + 0.5 * tau[:, None] ** 2 * ctrl[k][None])
+            worst = min(worst, 2.0 * (float((pk @ g).min()) - s - sag))
+    return x[vv.vel[1]].copy(), u0, pos.copy(), worst
+
+
 def solve_fixed_lp(milp: Milp, cols: IntArray, vals: FloatArray, *, integer_cols: IntArray,
                    time_limit_s: float, threads: int = 1) -> FloatArray | None:
     """Solve the LP left when the integer columns ``cols`` are fixed to ``vals``.
@@ -567,7 +708,8 @@ class MpcController:
             prob, cpv, sep = self._build(team, checkpoints, extra_terms)
         except Exception as exc:  # noqa: BLE001 - nothing may raise into the loop
             self._log.warn("build", "MPC model build failed for %s: %s", own.vehicle_id, exc)
-            return self._fallback(own, ids, f"build error: {exc}", t0, t0, team=team)
+            return self._fallback(own, ids, f"build error: {exc}", t0, t0, team=team,
+                                  everyone=teammates)
         t_build = self._clock()
         start: FloatArray | None = None
         start_visits: dict[str, list[tuple[int, int]]] = {}
@@ -621,7 +763,7 @@ class MpcController:
             self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
                            res.status, res.message)
             return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                  res=res, prob=prob, team=team)
+                                  res=res, prob=prob, team=team, everyone=teammates)
         return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
                              start_visits if source == "heuristic" else None)
 
@@ -971,12 +1113,34 @@ class MpcController:
     def _fallback(self, own: VehicleView, ids: tuple[str, ...], reason: str, t0: float,
                   t_build: float, *, res: MilpResult | None = None,
                   prob: SubsystemProblem | None = None,
-                  team: Sequence[VehicleView] = ()) -> MpcCommand:
+                  team: Sequence[VehicleView] = (),
+                  everyone: Sequence[VehicleView] = ()) -> MpcCommand:
+        """The safe command: for a double integrator among double-integrator
+        teammates (``everyone``: all known, not only the subsystem) the
+        :func:`cooperative_fallback`; else braking / hold heading, with an
+        :func:`evasive_control` move if braking is not clear of the subsystem."""
         st = self.settings
         self._prev = None
         vel, ctrl, plan = safe_command(own.model, own.state, dt_s=st.dt_s, horizon=st.horizon)
         mates = [tm for tm in team if tm.vehicle_id != own.vehicle_id]
-        if mates and isinstance(own.model, DoubleIntegrator):
+        coop = None
+        if (st.collision != "off" and isinstance(own.model, DoubleIntegrator)
+                and (mates or everyone)):
+            # the same separating planes as every teammate that falls back too
+            try:
+                coop = cooperative_fallback(
+                    own, list(everyone) or mates, dt_s=st.dt_s, horizon=st.horizon,
+                    n_d=st.n_d, d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
+                    domain=(st.domain_lb_m, st.domain_ub_m),
+                    time_limit_s=st.lp_time_limit_s, threads=st.threads)
+            except Exception as exc:  # noqa: BLE001 - fall through to braking/evasion
+                self._log.warn("coop", "MPC for %s: cooperative fallback failed: %s",
+                               own.vehicle_id, exc)
+                coop = None
+        if coop is not None:
+            vel, ctrl, plan, planned = coop
+            reason = f"{reason}; separating planes ({planned:.2f} m planned)"
+        elif mates and isinstance(own.model, DoubleIntegrator):
             clear = first_step_clearance(own.model, own.state, ctrl, mates, dt_s=st.dt_s)
             if clear < st.d_col_m + st.collision_margin_m:
                 ev, ev_clear = evasive_control(own.model, own.state, mates, dt_s=st.dt_s)

@@ -3,23 +3,28 @@
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 import pytest
 
+from agents.control.milp import MilpResult
 from agents.control.mpc import (
+    MpcCommand,
     MpcController,
     MpcSettings,
     VehicleView,
+    cooperative_fallback,
     quadrotor,
     safe_command,
     select_subsystem,
+    separating_plane,
 )
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.checkpoints import Checkpoints
 
 CPS = Checkpoints.make([[10, 20, 10], [10, -20, 10], [60, 10, 30]], [20.0, 15.0, 10.0])
-FAST = dict(horizon=5, time_limit_s=2.0, min_solve_s=0.0)
+FAST: dict[str, Any] = dict(horizon=5, time_limit_s=2.0, min_solve_s=0.0)
 
 
 def _infeasible(problem: SubsystemProblem) -> None:
@@ -196,3 +201,74 @@ def test_converging_team_keeps_d_col_in_the_plant(n: int) -> None:
 def test_converging_team_without_avoidance_collides() -> None:
     sep, _ = _converging_run(4, steps=8, collision="off")
     assert sep < 2.0
+
+
+# ------------------------------------------- simultaneous fallbacks (issue 3)
+def _no_solution(self: SubsystemProblem, **_kw: object) -> MilpResult:
+    return MilpResult("no_solution", None, float("nan"), float("inf"), 0.0, 0, "no time")
+
+
+def _closed_loop_no_solver(p0: list[tuple[float, ...]], v0: list[tuple[float, ...]], *,
+                           steps: int = 8, substeps: int = 50, noise: float = 0.0,
+                           seed: int = 0) -> tuple[float, list[MpcCommand]]:
+    """Every vehicle's MPC gets no solution (no heuristic, HiGHS times out), so
+    all fall back at every step; plant sampled ``substeps`` times per step."""
+    st = MpcSettings(horizon=6, heuristic=False, time_limit_s=0.1, collision_margin_m=0.5)
+    ids = [f"v{i}" for i in range(len(p0))]
+    ctrls = [MpcController(st) for _ in ids]
+    p, v = np.array(p0, float), np.array(v0, float)
+    rng = np.random.default_rng(seed)
+    smin, cmds = np.inf, []
+    for _ in range(steps):
+        views = [quadrotor(ids[i], p[i], v[i]) for i in range(len(ids))]
+        acc = np.zeros_like(p)
+        for i in range(len(ids)):
+            cmd = ctrls[i].step(views[i], views[:i] + views[i + 1:])
+            cmds.append(cmd)
+            acc[i] = cmd.control
+        acc = np.clip(acc, -3.0, 3.0) + rng.normal(0.0, noise, acc.shape)
+        h = 1.0 / substeps
+        for _ in range(substeps):
+            p = p + h * v + 0.5 * h * h * acc
+            v = np.clip(v + h * acc, -8.0, 8.0)
+            d = np.linalg.norm(p[:, None] - p[None], axis=-1)[np.triu_indices(len(p), 1)]
+            smin = min(smin, float(d.min()))
+    return smin, cmds
+
+
+@pytest.mark.parametrize("p0, v0", [
+    # head-on, too close to brake apart (braking alone meets at ~0 m)
+    ([(0, 0, 10), (10, 0, 10)], [(6, 0, 0), (-6, 0, 0)]),
+    ([(0, 0, 10), (12, 0, 10)], [(7, 0, 0), (-7, 0, 0)]),
+    # four vehicles converging on one point
+    ([(0, 0, 10), (12, 0, 10), (6, -6, 10), (6, 6, 10)],
+     [(6, 0, 0), (-6, 0, 0), (0, 6, 0), (0, -6, 0)]),
+])
+def test_simultaneous_fallbacks_keep_separation(monkeypatch: pytest.MonkeyPatch,
+                                                p0: list[tuple[float, ...]],
+                                                v0: list[tuple[float, ...]]) -> None:
+    # independent evasive moves (the previous fallback) came within 0.04-0.15 m here
+    monkeypatch.setattr(SubsystemProblem, "solve", _no_solution)
+    smin, cmds = _closed_loop_no_solver(p0, v0)
+    assert all(c.status == "fallback" and "separating planes" in c.reason for c in cmds)
+    assert smin >= 2.0
+
+
+def test_separating_plane_is_the_same_for_both_vehicles() -> None:
+    a = quadrotor("a", (0, 0, 10), (6, 1, 0))
+    b = quadrotor("b", (10, 0.5, 10), (-6, 0, 0.5))
+    g1, s1, gap1 = separating_plane(a, b, dt_s=1.0, horizon=6, n_d=8)
+    g2, s2, gap2 = separating_plane(b, a, dt_s=1.0, horizon=6, n_d=8)
+    assert np.array_equal(g1, g2) and s1 == s2 and gap1 == gap2
+    assert np.isclose(np.linalg.norm(g1), 1.0)
+
+
+def test_cooperative_fallback_brakes_when_braking_is_separated() -> None:
+    own = quadrotor("a", (0, 0, 10), (4, 0, 0))
+    far = quadrotor("b", (40, 0, 10), (-4, 0, 0))
+    got = cooperative_fallback(own, [far], dt_s=1.0, horizon=6, n_d=8, d_col_m=2.0,
+                               margin_m=0.5)
+    assert got is not None
+    vel, ctrl, plan, _ = got
+    v_b, u_b, plan_b = safe_command(own.model, own.state, dt_s=1.0, horizon=6)
+    assert np.allclose(ctrl, u_b, atol=1e-6) and np.allclose(plan, plan_b, atol=1e-6)
