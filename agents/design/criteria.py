@@ -59,6 +59,50 @@ def log_det(m: ArrayLike) -> float | np.ndarray:
     return float(out) if out.ndim == 0 else out
 
 
+TRIL_ROWS, TRIL_COLS = np.tril_indices(6)
+"""Row/column indices of the 21 lower-triangle entries of a 6x6 matrix, in the
+order of the packed layout of :func:`log_det_packed`."""
+
+
+def pack_lower(m: ArrayLike) -> np.ndarray:
+    """Lower triangles of symmetric 6x6 matrices (..., 6, 6) as a packed (21, ...)
+    array (row-major lower triangle, :data:`TRIL_ROWS`/:data:`TRIL_COLS`)."""
+    arr = _matrix(m)
+    if arr.shape[-1] != 6:
+        raise ValueError(f"pack_lower expects 6x6 matrices, got shape {arr.shape}")
+    return np.moveaxis(arr[..., TRIL_ROWS, TRIL_COLS], -1, 0)
+
+
+def log_det_packed(mp: ArrayLike) -> np.ndarray:
+    """``log det M`` of a batch of symmetric 6x6 matrices in packed layout (21, k)
+    (:func:`pack_lower`); ``-inf`` where M is not positive definite.
+
+    An unrolled Cholesky factorization on contiguous length-k vectors: several
+    times faster than :func:`numpy.linalg.slogdet` on (k, 6, 6) for the ~1000
+    candidate designs scored per call.
+    """
+    a = np.asarray(mp, dtype=float)
+    if a.shape[0] != 21:
+        raise ValueError(f"packed matrices must have 21 rows, got shape {a.shape}")
+    idx = {(int(i), int(j)): q for q, (i, j) in enumerate(zip(TRIL_ROWS, TRIL_COLS))}
+    low: dict[tuple[int, int], np.ndarray] = {}
+    out = np.zeros(a.shape[1:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(6):
+            s = a[idx[j, j]]
+            for k in range(j):
+                s = s - low[j, k] * low[j, k]
+            out += np.log(s)
+            d = np.sqrt(s)
+            inv = 1.0 / d
+            for i in range(j + 1, 6):
+                t = a[idx[i, j]]
+                for k in range(j):
+                    t = t - low[i, k] * low[j, k]
+                low[i, j] = t * inv
+    return np.where(np.isfinite(out), out, -np.inf)
+
+
 def a_criterion(m: ArrayLike) -> float:
     """``tr(M^-1)``; ``inf`` if M is singular."""
     try:

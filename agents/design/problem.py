@@ -50,7 +50,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.design.criteria import E_POWER, check_criterion, criterion_casadi, log_det
+from agents.design.criteria import (
+    E_POWER,
+    check_criterion,
+    criterion_casadi,
+    log_det,
+    log_det_packed,
+    pack_lower,
+)
 from agents.design.guess import candidates, first_position_bounds, terminal_rows, violations
 from agents.design.information import (
     SCALE_FLOORS,
@@ -97,6 +104,10 @@ class DesignSettings:
             first start is the best of those.
         n_candidates: random candidate trajectories per vehicle scored for the
             initial guess (besides ~30 structured ones; module agents.design.guess).
+        n_candidates_warm: the same when a ``warm_start`` is given (its shifted
+            trajectory is one more candidate); ``None``: ``n_candidates``.
+            Measured on the bench instances: 500 found designs as good as 1000
+            (docs/numerics.md, "Design") in less time.
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
         jit: compile the NLP functions with the system C compiler (CasADi JIT).
             Evaluations get ~10x faster but the one-time build takes 10-30 s
@@ -121,6 +132,7 @@ class DesignSettings:
     hessian: Literal["exact", "limited-memory"] = "exact"
     n_starts: int | None = None
     n_candidates: int = 1000
+    n_candidates_warm: int | None = 500
     e_power: int = E_POWER
     jit: bool = False
     ipopt_extra: tuple[tuple[str, Any], ...] = ()
@@ -151,6 +163,12 @@ class DesignSettings:
         for name in ("tol", "acceptable_tol", "max_wall_time_s"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("n_candidates", "n_candidates_warm"):
+            val = getattr(self, name)
+            if val is None and name == "n_candidates_warm":
+                continue
+            if not isinstance(val, int) or val < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {val!r}")
         if self.hessian not in ("exact", "limited-memory"):
             raise ValueError(f"hessian must be 'exact' or 'limited-memory', got {self.hessian!r}")
         if self.e_power < 1 or self.e_power & (self.e_power - 1):
@@ -531,9 +549,12 @@ def design_waypoints(
     cand_u: list[NDArray[np.float64]] = []
     cand_info: list[NDArray[np.float64]] = []
     cand_pen: list[NDArray[np.float64]] = []
+    n_random = settings.n_candidates
+    if warm_start is not None and settings.n_candidates_warm is not None:
+        n_random = settings.n_candidates_warm
     for i, v in enumerate(vs):
         xs, us = candidates(v.spec, v.state, theta, consts, t_start_s=t_start_s, n_steps=n,
-                            dt=dt, lo=plo, hi=phi, n_random=settings.n_candidates)
+                            dt=dt, lo=plo, hi=phi, n_random=n_random)
         if warm_start is not None:
             sg = _shifted_guess(v, np.asarray(warm_start.states[i], dtype=float),
                                 np.asarray(warm_start.controls[i], dtype=float), settings)
@@ -551,9 +572,20 @@ def design_waypoints(
         # infeasible guesses are used only if no feasible one exists
         cand_pen.append(np.where(violations(v.spec, xs, us, plo, phi, dt) <= _FEAS_TOL, 0.0, 1e6))
 
+    use_packed = settings.criterion == "D"
+    cand_pack = [np.ascontiguousarray(pack_lower(ci)) for ci in cand_info] if use_packed else []
+
+    def scores(i: int, m_others: NDArray[np.float64]) -> NDArray[np.float64]:
+        if use_packed:  # D: unrolled Cholesky on the packed lower triangles (fast)
+            ld = log_det_packed(pack_lower(m_others)[:, None] + cand_pack[i])
+            return np.asarray(-ld + cand_pen[i])
+        return _criterion_batch(m_others[None] + cand_info[i], settings.criterion) + cand_pen[i]
+
     def best_for(i: int, m_others: NDArray[np.float64]) -> NDArray[np.int64]:
-        sc = _criterion_batch(m_others[None] + cand_info[i], settings.criterion) + cand_pen[i]
-        return np.argsort(sc, kind="stable")
+        return np.argsort(scores(i, m_others), kind="stable")
+
+    def best_one(i: int, m_others: NDArray[np.float64]) -> int:
+        return int(np.argmin(scores(i, m_others)))  # first minimum, as a stable argsort
 
     nv = len(vs)
 
@@ -562,14 +594,14 @@ def design_waypoints(
         chosen = [0] * nv
         m_acc = m_base.copy()
         for pos, i in enumerate(order):
-            j = first if (pos == 0 and first is not None) else int(best_for(i, m_acc)[0])
+            j = first if (pos == 0 and first is not None) else best_one(i, m_acc)
             chosen[i] = j
             m_acc = m_acc + cand_info[i][j]
         for _ in range(3 if nv > 1 else 0):  # (measured: 1 pass left worse joint-3 starts)
             changed = False
             for i in order:
                 m_oth = m_base + sum(cand_info[q][chosen[q]] for q in range(nv) if q != i)
-                j = int(best_for(i, m_oth)[0])
+                j = best_one(i, m_oth)
                 changed |= j != chosen[i]
                 chosen[i] = j
             if not changed:

@@ -14,6 +14,8 @@ from agents.design.criteria import (
     d_criterion,
     e_criterion,
     e_surrogate,
+    log_det_packed,
+    pack_lower,
 )
 
 
@@ -74,3 +76,18 @@ def test_unknown_criterion_raises() -> None:
         criterion_value(np.eye(6), "G")
     with pytest.raises(ValueError, match="criterion"):
         criterion_casadi(ca.SX.sym("m", 6, 6), "X")
+
+
+def test_packed_log_det_matches_slogdet_and_flags_indefinite() -> None:
+    rng = np.random.default_rng(5)
+    ms = np.stack([_random_spd(rng, spread=6.0) for _ in range(20)])
+    ms[3] = np.diag([1.0, 2.0, 3.0, -1.0, 1.0, 1.0])  # indefinite
+    ms[7] = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])  # singular
+    got = log_det_packed(pack_lower(ms))
+    sign, ref = np.linalg.slogdet(ms)
+    ok = sign > 0
+    ok[7] = False
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-10, atol=1e-10)
+    assert got[3] == -np.inf and got[7] == -np.inf
+    with pytest.raises(ValueError, match="21"):
+        log_det_packed(np.zeros((20, 3)))

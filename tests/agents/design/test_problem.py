@@ -192,6 +192,7 @@ def test_solver_failure_returns_feasible_fallback_without_raising() -> None:
     ({"dt_m_s": 0.0}, "dt_m_s"),
     ({"z_bounds_m": (50.0, 5.0)}, "z_bounds_m"),
     ({"hessian": "bfgs"}, "hessian"),
+    ({"n_candidates_warm": -1}, "n_candidates_warm"),
 ])
 def test_bad_settings_name_the_field(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ValueError, match=field):
