@@ -337,6 +337,10 @@ def _build_nlp(kinds: tuple[str, ...], n_steps: int, criterion: str, consts: Puf
         "max_wall_time": settings.max_wall_time_s,
         "hessian_approximation": settings.hessian,
         "mu_strategy": "adaptive",
+        # measured (bench instances): ~5 % less IPOPT time, identical designs
+        "fast_step_computation": "yes",
+        "mumps_permuting_scaling": 0,
+        "mumps_scaling": 0,
     }
     ipopt_opts.update(dict(settings.ipopt_extra))
     opts: dict[str, Any] = {"print_time": False, "record_time": True, "error_on_fail": False,
