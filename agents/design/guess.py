@@ -118,10 +118,18 @@ def quadrotor_candidates(spec: QuadrotorSpec, x0: NDArray[np.float64],
     for j in range(n_steps):
         p, v = xs[:, j, 0:3], xs[:, j, 3:6]
         goal = np.where((j >= switch)[:, None], goals_b, goals_a)
-        err = goal - (p + dt * v)
-        v_des = np.sign(err) * np.minimum(vmax, _safe_speed(np.abs(err), a, dt))
-        u = _axis_control(p, v, v_des, lo, hi, vmax, umax, dt,
-                          c if j == n_steps - 1 else None)
+        p1 = p + dt * v
+        err = goal - p1
+        # one vectorized call for the three safe speeds (goal, upper wall, lower
+        # wall); identical to :func:`_axis_control` on the tracked velocity
+        safe = np.minimum(vmax, _safe_speed(np.stack([np.abs(err), hi - p1, p1 - lo]), a, dt))
+        v_des = np.sign(err) * safe[0]
+        v_hi, v_lo = safe[1], -safe[2]
+        if j == n_steps - 1:
+            v_hi = np.minimum(v_hi, (hi - p1) / c)
+            v_lo = np.maximum(v_lo, (lo - p1) / c)
+        v1 = np.clip(v_des, v_lo, np.maximum(v_lo, v_hi))
+        u = np.clip((v1 - v) / dt, -umax, umax)
         us[:, j] = u
         xs[:, j + 1, 0:3] = p + dt * v
         xs[:, j + 1, 3:6] = v + dt * u

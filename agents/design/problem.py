@@ -73,6 +73,8 @@ logger = logging.getLogger(__name__)
 
 _SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _FEAS_TOL = 1e-5  # [m, m/s]: accepted bound/dynamics violation of a returned design
+# (criterion value, states, inputs, M_ext + eta I) of a scored feasible design
+_Scored = tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]], NDArray[np.float64]]
 
 
 @dataclass(frozen=True)
@@ -625,7 +627,8 @@ def design_waypoints(
         combo = combine(list(np.roll(np.arange(nv), -k)))
         if combo not in starts:
             starts.append(combo)
-    starts.sort(key=combo_value)
+    if len(starts) > 1:
+        starts.sort(key=combo_value)
     starts = starts[:n_starts]
     if n_starts > len(starts):
         # further starts: the best first-vehicle candidate far (> 20 m on average)
@@ -665,8 +668,8 @@ def design_waypoints(
     pvec = np.concatenate(pvals)
     lbg, ubg = _g_bounds(vs, settings)
 
-    converged: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
-    iterates: list[tuple[float, list[NDArray[np.float64]], list[NDArray[np.float64]]]] = []
+    converged: list[_Scored] = []
+    iterates: list[_Scored] = []
     total_iter, total_time = 0, 0.0
     statuses: list[str] = []
     for combo in starts:
@@ -697,8 +700,10 @@ def design_waypoints(
             xs_list.append(xs)
         if not feasible:
             continue
-        val = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale, settings.criterion)
-        (converged if status in _SUCCESS_STATUSES else iterates).append((val, xs_list, us_list))
+        val, m_des = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                               settings.criterion)
+        (converged if status in _SUCCESS_STATUSES else iterates).append(
+            (val, xs_list, us_list, m_des))
 
     success = bool(converged)
     if converged:
@@ -711,8 +716,9 @@ def design_waypoints(
             if all(bool(feas[i][combo[i]]) for i in range(len(vs))):
                 xs_list = [cand_x[i][combo[i]] for i in range(len(vs))]
                 us_list = [cand_u[i][combo[i]] for i in range(len(vs))]
-                pool.append((_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
-                                       settings.criterion), xs_list, us_list))
+                val, m_des = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                                       settings.criterion)
+                pool.append((val, xs_list, us_list, m_des))
         if pool:
             best = min(pool, key=lambda b: b[0])
             what = "a feasible iterate/initial guess"
@@ -720,13 +726,13 @@ def design_waypoints(
             combo = starts[0]
             xs_list = [cand_x[i][combo[i]] for i in range(len(vs))]
             us_list = [cand_u[i][combo[i]] for i in range(len(vs))]
-            best = (_evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
-                              settings.criterion), xs_list, us_list)
+            val, m_des = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                                   settings.criterion)
+            best = (val, xs_list, us_list, m_des)
             what = "the initial guess, which VIOLATES bounds"
         message = f"IPOPT did not succeed ({', '.join(statuses)}); returning {what}"
         logger.warning("design_waypoints: %s", message)
-    val, xs_list, us_list = best
-    m_ext = _design_information(theta, m_base, xs_list, times, consts, sensor, scale)
+    val, xs_list, us_list, m_ext = best
     waypoints = [np.column_stack([xs[1:, 0:3], times]) for xs in xs_list]
     return DesignResult(
         waypoints=waypoints, states=xs_list, controls=us_list, success=success,
@@ -747,6 +753,7 @@ def _design_information(theta: NDArray[np.float64], m_base: NDArray[np.float64],
 def _evaluate(theta: NDArray[np.float64], m_base: NDArray[np.float64],
               xs_list: list[NDArray[np.float64]], times: NDArray[np.float64],
               consts: PuffConstants, sensor: SensorModel, scale: NDArray[np.float64],
-              criterion: str) -> float:
+              criterion: str) -> tuple[float, NDArray[np.float64]]:
+    """Exact criterion value and ``M_ext + eta I`` of a design."""
     m = _design_information(theta, m_base, xs_list, times, consts, sensor, scale)
-    return float(_criterion_batch(m[None], criterion)[0])
+    return float(_criterion_batch(m[None], criterion)[0]), m
