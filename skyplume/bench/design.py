@@ -16,8 +16,8 @@ The timing keys (``median``, ``p95``, ``max``) are wall-clock seconds of whole
 (less sensitive to other load on a shared machine), ``ipopt_s`` IPOPT's own
 wall time.
 
-Quality: for a subset of the instances a slow reference is solved (8 starts,
-tol 1e-10, 2000 candidates); ``logdet_rel_gap`` is
+Quality: for all instances (``--quick``: the first, middle and last one) a
+slow reference is solved (8 starts, tol 1e-9, 2000 candidates); ``logdet_rel_gap`` is
 ``(best - logdet_fast) / |best|``, ``best = max(logdet_ref, logdet_fast)``
 (median and max; 0 where the fast solve found the better optimum).
 
@@ -131,9 +131,11 @@ def _run_case(spec: dict[str, Any], *, quick: bool) -> dict[str, Any]:
             ok += int(res.success)
             results.append(res)
     # quality against the slow reference on a subset
-    n_ref = 1 if quick else len(insts)
+    # quick: 3 instances spread over the loop (early estimate, midway, converged)
+    ref_idx = (sorted({0, len(insts) // 2, len(insts) - 1}) if quick
+               else list(range(len(insts))))
     gaps = []
-    for inst, res in zip(insts[:n_ref], results[:n_ref]):
+    for inst, res in ((insts[q], results[q]) for q in ref_idx):
         ref = design_waypoints(inst["theta_bar"], inst["past_points"], inst["past_values"],
                                inst["vehicles"], t_start_s=inst["t_start_s"], consts=CONSTS,
                                sensor=sensor, settings=ref_settings)
