@@ -258,7 +258,10 @@ def add_fixed_wing(
         ``extra``: ``state (N+1, 6)``, ``heading (N+1,)`` (unwrapped) [rad],
         ``rates (N+1, 2)`` = ``(vz, omega)``, ``delta (N, n)`` partition
         binaries (4.9), ``wrap (N, 2)`` binaries (4.12), ``products (N, n)``
-        (``-1`` where a partition is unreachable).
+        (``-1`` where a partition is unreachable); for ``"hull"`` also
+        ``copy_bin (J,)``, the binaries of the partition copies, and
+        ``copy_key (J, 3)``, their ``(step, partition, shift)`` (shift in
+        ``{-1, 0, 1}`` turns of 2 pi), e.g. for :func:`copy_binaries`.
 
     Raises:
         ValueError: for a horizon too long for a single heading wrap.
@@ -307,10 +310,11 @@ def add_fixed_wing(
     u_hi = np.array([spec.uz_max_m_s2, spec.uomega_max_rad_s2])
     inputs = milp.add_vars((n_steps, 2), lb=-u_hi, ub=u_hi, name=f"{name}.u")
 
+    copies: dict[str, IntArray] = {}
     if formulation == "hull":
         delta, wrap, products = _hull_xy_rows(
             milp, state, inputs, lb, ub, spec=spec, dt_s=dt_s, heading=heading,
-            discretization=discretization)
+            discretization=discretization, copies=copies)
     elif formulation == "bigm":
         delta, wrap, products = _bigm_xy_rows(
             milp, state, inputs, lb, ub, spec=spec, dt_s=dt_s, heading=heading,
@@ -331,6 +335,7 @@ def add_fixed_wing(
             "delta": delta,
             "wrap": wrap,
             "products": products,
+            **copies,
         },
     )
 
@@ -436,8 +441,11 @@ def _padded(rows: list[tuple[list[int], list[float]]], filler: int) -> tuple[Int
 
 def _hull_xy_rows(milp: Milp, state: IntArray, inputs: IntArray, lb: FloatArray,
                   ub: FloatArray, *, spec: FixedWingSpec, dt_s: float, heading: PwaHeading,
-                  discretization: Discretization) -> tuple[IntArray, IntArray, IntArray]:
-    """Convex-hull model of (4.9)-(4.12); returns ``(delta, wrap, lambda)``.
+                  discretization: Discretization,
+                  copies: dict[str, IntArray] | None = None,
+                  ) -> tuple[IntArray, IntArray, IntArray]:
+    """Convex-hull model of (4.9)-(4.12); returns ``(delta, wrap, lambda)``
+    (and fills ``copies`` with ``copy_bin``, ``copy_key``, if given).
 
     ``delta (N, n)`` and ``wrap (N, 2)`` are continuous aggregates of the copy
     binaries; ``lambda (N, n)`` holds, per partition, the column of its
@@ -469,6 +477,9 @@ def _hull_xy_rows(milp: Milp, state: IntArray, inputs: IntArray, lb: FloatArray,
     a = np.maximum(bp[i_j] + _TWO_PI * n_j, lb[k_j, 3])
     b = np.minimum(bp[i_j + 1] + _TWO_PI * n_j, ub[k_j, 3])
     dj = milp.add_vars(nj, binary=True)
+    if copies is not None:
+        copies["copy_bin"] = dj
+        copies["copy_key"] = np.stack([k_j, i_j, n_j.astype(np.int64)], axis=1)
     lam = milp.add_vars(nj, lb=np.minimum(a, 0.0), ub=np.maximum(b, 0.0))
     shares = [(lam, a, b, state[k_j, 3])]
     q_coef = [dt_s]
@@ -621,3 +632,79 @@ def build_fixed_wing_pair_problem(
     add_collision_avoidance(prob, d_col_m=d_col_m, mode="hard")
     add_effort(prob, weight=effort_weight)
     return prob
+
+
+def maneuvers(spec: FixedWingSpec, x0: ArrayLike, *, horizon: int, dt_s: float,
+              discretization: Discretization = "exact", heading: PwaHeading = OPTIMAL_8,
+              ) -> list[tuple[FloatArray, FloatArray]]:
+    """A library of simple open-loop manoeuvres simulated with the PWA model.
+
+    Per axis (climb ``uz``, turn ``uomega``): hold (drive the rate to 0, the
+    fixed-wing "safe command"), or drive the rate to its positive or negative
+    limit as fast as allowed and keep it -- 9 combinations. Used as separated
+    MIP starts (the MILP's own model, so the trajectories are feasible in it).
+
+    Returns:
+        ``(inputs (N, 2), states (N + 1, 6))`` per manoeuvre (hold/hold first);
+        the states' heading is *unwrapped* (continuous from the wrapped ``x0``
+        heading), as the MILP's heading column.
+    """
+    a_mat, b_mat, off = pwa_matrices(spec, dt_s, discretization=discretization,
+                                     heading=heading)
+    x_init = np.array(x0, dtype=float).reshape(6)
+    x_init[3] = float(wrap_heading(x_init[3]))
+    x_init[4] = float(np.clip(x_init[4], -spec.vz_max_m_s, spec.vz_max_m_s))
+    x_init[5] = float(np.clip(x_init[5], -spec.omega_max_rad_s, spec.omega_max_rad_s))
+    u_max = np.array([spec.uz_max_m_s2, spec.uomega_max_rad_s2])
+    r_max = np.array([spec.vz_max_m_s, spec.omega_max_rad_s])
+    out = []
+    for sz in (0, 1, -1):
+        for sw in (0, 1, -1):
+            sgn = np.array([sz, sw], dtype=float)
+            x = x_init.copy()
+            states = np.empty((horizon + 1, 6))
+            inputs = np.empty((horizon, 2))
+            states[0] = x
+            for k in range(horizon):
+                u = np.clip((sgn * r_max - x[4:6]) / dt_s, -u_max, u_max)
+                xw = x.copy()
+                xw[3] = float(wrap_heading(xw[3]))
+                i = int(heading.partition_of(xw[3]))
+                nxt = a_mat[i] @ xw + b_mat[i] @ u + off[i]
+                nxt[3] = x[3] + (nxt[3] - xw[3])  # keep the heading unwrapped
+                x = nxt
+                inputs[k] = u
+                states[k + 1] = x
+            out.append((inputs, states))
+    return out
+
+
+def copy_binaries(extra: dict[str, IntArray], headings_rad: ArrayLike,
+                  heading: PwaHeading = OPTIMAL_8) -> dict[int, float] | None:
+    """Values of the hull formulation's copy binaries for a heading sequence.
+
+    Args:
+        extra: a vehicle's ``VehicleVars.extra`` (needs ``copy_bin``, ``copy_key``).
+        headings_rad: unwrapped headings at steps ``0..N-1`` (more are ignored).
+        heading: the PWA fit used by the model.
+
+    Returns:
+        ``{column: 0/1}`` for every copy binary, or ``None`` when a heading
+        falls in no modelled copy (other formulation, bounds).
+    """
+    if "copy_bin" not in extra or "copy_key" not in extra:
+        return None
+    cols, key = extra["copy_bin"], extra["copy_key"]
+    phi = np.asarray(headings_rad, dtype=float)
+    n_steps = int(key[:, 0].max()) + 1 if key.size else 0
+    vals = np.zeros(cols.size)
+    for k in range(n_steps):
+        ph = float(phi[k])
+        wrapped = float(wrap_heading(ph))
+        shift = int(round((ph - wrapped) / _TWO_PI))
+        part = int(heading.partition_of(wrapped))
+        hit = np.flatnonzero((key[:, 0] == k) & (key[:, 1] == part) & (key[:, 2] == shift))
+        if hit.size != 1:
+            return None
+        vals[hit[0]] = 1.0
+    return dict(zip(cols.tolist(), vals.tolist()))

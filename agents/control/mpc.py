@@ -591,6 +591,70 @@ def cooperative_fallback(own: VehicleView, teammates: Sequence[VehicleView], *, 
     return x[vv.vel[1]].copy(), u0, pos.copy(), worst
 
 
+def maneuver_fallback(own: VehicleView, team: Sequence[VehicleView], *, dt_s: float,
+                      horizon: int, max_combinations: int = 729
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, float] | None:
+    """Best-effort safe command of a fixed-wing among teammates, consistent
+    between the vehicles that need one.
+
+    The team (own vehicle and subsystem teammates) is put in a canonical order
+    (by ``vehicle_id``); every fixed-wing gets the manoeuvres of
+    :func:`~agents.control.fixed_wing.maneuvers` (hold, climb/descend,
+    turn, combined), every double integrator its braking path; the joint
+    combination with the largest smallest predicted Euclidean separation
+    (instants and segment midpoints) is chosen, first in canonical order on
+    ties. A teammate with the same information picks the same combination, so
+    both fly the two halves of one joint evasive manoeuvre instead of
+    guessing each other's move. Used when the MILP has no plan (e.g. a hard
+    separation that can no longer be met: the fixed-wings' turn and climb
+    limits make a late head-on conflict unavoidable).
+
+    Returns:
+        ``(rates after one step (vz, omega), first input, own positions (N+1, 3),
+        predicted smallest separation [m])``, or ``None`` when the own vehicle
+        is no fixed-wing or a teammate's kind is not supported.
+    """
+    from agents.control.fixed_wing import FixedWing, maneuvers
+
+    if not isinstance(own.model, FixedWing):
+        return None
+    order = sorted({v.vehicle_id: v for v in [own, *team]}.values(), key=lambda v: v.vehicle_id)
+    opts: list[list[tuple[FloatArray, FloatArray, FloatArray]]] = []
+    for veh in order:
+        model = veh.model
+        x0 = np.asarray(veh.state, dtype=float)
+        if isinstance(model, FixedWing):
+            opts.append([(st[:, :3], u, st[1, 4:6])
+                         for u, st in maneuvers(model.spec, x0, horizon=horizon, dt_s=dt_s,
+                                                discretization=model.discretization,
+                                                heading=model.heading)])
+        elif isinstance(model, DoubleIntegrator) and model.dim == 3:
+            v1, u0, plan = safe_command(model, x0, dt_s=dt_s, horizon=horizon)
+            opts.append([(plan, np.repeat(u0[None], horizon, axis=0), v1)])
+        else:
+            return None
+    me = [v.vehicle_id for v in order].index(own.vehicle_id)
+
+    def dense(p: FloatArray) -> FloatArray:
+        return np.concatenate([p, 0.5 * (p[:-1] + p[1:])], axis=0)
+
+    paths = [[dense(o[0]) for o in vo] for vo in opts]
+    best, best_sep = None, -math.inf
+    combos = itertools.islice(itertools.product(*[range(len(o)) for o in opts]),
+                              max_combinations)
+    for combo in combos:
+        sep = math.inf
+        for i, j in itertools.combinations(range(len(order)), 2):
+            d = np.linalg.norm(paths[i][combo[i]][1:] - paths[j][combo[j]][1:], axis=1)
+            sep = min(sep, float(d.min()))
+        if sep > best_sep + 1e-9:
+            best, best_sep = combo, sep
+    if best is None:
+        return None
+    pos, u, rates = opts[me][best[me]]
+    return np.asarray(rates, float).copy(), np.asarray(u[0], float).copy(), pos.copy(), best_sep
+
+
 def solve_fixed_lp(milp: Milp, cols: IntArray, vals: FloatArray, *, integer_cols: IntArray,
                    time_limit_s: float, threads: int = 1) -> FloatArray | None:
     """Solve the LP left when the integer columns ``cols`` are fixed to ``vals``.
@@ -723,6 +787,11 @@ class MpcController:
                 start, _ = self._separate_start(prob, team, None, sep,
                                                 tuple(() for _ in team), np.empty(0),
                                                 np.empty((0, prob.dim)), is_di)
+            if (start is None and st.heuristic
+                    and not all(isinstance(m, DoubleIntegrator) for m in prob.models)):
+                # fixed-wings: simulated manoeuvres (hold heading, climb, turn)
+                start = self._maneuver_start(prob, team, cpv, sep)
+                start_visits = {}
         except Exception as exc:  # noqa: BLE001
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
@@ -969,6 +1038,118 @@ class MpcController:
                            time_limit_s=st.lp_time_limit_s, threads=st.threads)
         return x, positions
 
+    def _maneuver_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
+                        cpv: CheckpointVars | None, sep: PairSeparation | None,
+                        *, max_combinations: int = 729, max_lps: int = 3
+                        ) -> FloatArray | None:
+        """A MIP start for teams with fixed-wings (no visits planned).
+
+        Every fixed-wing gets the manoeuvres of
+        :func:`~agents.control.fixed_wing.maneuvers` (hold heading and
+        altitude -- the safe command --, climb/descend, turn left/right and
+        their combinations), every double integrator its braking path; the
+        combination whose collision certificates all hold (hard mode) and
+        whose positions are nearest (L1) to the waypoints is completed by one
+        LP with every binary fixed (partition copies from the simulated
+        headings, collision directions from the positions, no visits). The
+        manoeuvres are simulated with the MILP's own PWA model, so a certified
+        combination is feasible in it. ``None`` if no combination certifies
+        or the LP fails.
+        """
+        from agents.control.fixed_wing import FixedWing, copy_binaries, maneuvers
+
+        st = self.settings
+        milp = prob.milp
+        n = prob.horizon
+        options: list[list[tuple[dict[int, float], dict[int, float]]]] = []
+        pos_opts: list[list[FloatArray]] = []
+        for veh, vv, model in zip(team, prob.vehicles, prob.models):
+            x0 = np.asarray(veh.state, dtype=float)
+            opts: list[tuple[dict[int, float], dict[int, float]]] = []
+            pos: list[FloatArray] = []
+            if isinstance(model, FixedWing):
+                if "state" not in vv.extra:
+                    return None
+                for inputs, states in maneuvers(model.spec, x0, horizon=n, dt_s=prob.dt_s,
+                                                discretization=model.discretization,
+                                                heading=model.heading):
+                    bins = copy_binaries(vv.extra, states[:n, 3], model.heading)
+                    if bins is None:
+                        continue
+                    cont = dict(zip(vv.extra["state"].ravel().tolist(),
+                                    states.ravel().tolist()))
+                    cont.update(zip(vv.ctrl.ravel().tolist(), inputs.ravel().tolist()))
+                    opts.append((cont, bins))
+                    pos.append(states[:, :3])
+            elif isinstance(model, DoubleIntegrator) and vv.vel is not None:
+                dim = model.dim
+                a, b = model.matrices(prob.dt_s)
+                xs = np.empty((n + 1, 2 * dim))
+                us = np.empty((n, dim))
+                xs[0] = x0[:2 * dim]
+                for k in range(n):
+                    us[k] = np.clip(-xs[k, dim:] / prob.dt_s, -model.spec.u_max,
+                                    model.spec.u_max)
+                    xs[k + 1] = a @ xs[k] + b @ us[k]
+                cont = dict(zip(vv.pos.ravel().tolist(), xs[:, :dim].ravel().tolist()))
+                cont.update(zip(vv.vel.ravel().tolist(), xs[:, dim:].ravel().tolist()))
+                cont.update(zip(vv.ctrl.ravel().tolist(), us.ravel().tolist()))
+                opts.append((cont, {}))
+                pos.append(xs[:, :dim])
+            else:
+                return None
+            if not opts:
+                return None
+            options.append(opts)
+            pos_opts.append(pos)
+        combos = list(itertools.islice(itertools.product(*[range(len(o)) for o in options]),
+                                       max_combinations))
+        scored: list[tuple[float, float, tuple[int, ...]]] = []
+        xg = np.zeros(milp.num_cols)
+        for combo in combos:
+            for v, c in enumerate(combo):
+                xg[prob.vehicles[v].pos] = pos_opts[v][c]
+            worst = 0.0
+            if sep is not None and sep.b_dir.size:
+                _, val = _best_directions(sep, xg)
+                have = np.any(sep.b_dir >= 0, axis=2)
+                worst = float(np.min(np.where(have, val, np.inf))) if have.any() else 0.0
+            track = 0.0
+            for v, c in enumerate(combo):
+                wp = team[v].waypoint_m
+                if wp is not None:
+                    track += float(np.abs(pos_opts[v][c][1:] - np.asarray(wp)[None, :prob.dim]
+                                          ).sum())
+            scored.append((worst, track, combo))
+        hard = st.collision == "hard"
+        ok = [s for s in scored if s[0] >= -1e-7] if hard else scored
+        if not ok:
+            return None
+        ok.sort(key=lambda s: (s[1], -s[0]) if hard else (-min(s[0], 0.0), s[1]))
+        integ = np.flatnonzero(milp.is_integer(np.arange(milp.num_cols)))
+        for _, _, combo in ok[:max_lps]:
+            fixed: dict[int, float] = {}
+            for v, c in enumerate(combo):
+                cont, bins = options[v][c]
+                fixed.update(bins)
+                xg[prob.vehicles[v].pos] = pos_opts[v][c]
+            if cpv is not None:
+                fixed.update(zip(cpv.visit.ravel().tolist(), [0.0] * cpv.visit.size))
+            if sep is not None and sep.b_dir.size:
+                dirs = _collision_choice(sep, xg, strict=True)
+                if dirs is None:
+                    continue
+                fixed.update(dirs)
+            cols = np.fromiter(fixed.keys(), dtype=np.int64, count=len(fixed))
+            if np.setdiff1d(integ, cols).size:
+                return None  # integer columns of other terms: cannot set them
+            vals = np.fromiter(fixed.values(), dtype=float, count=len(fixed))
+            x = solve_fixed_lp(milp, cols, vals, integer_cols=integ,
+                               time_limit_s=st.lp_time_limit_s, threads=st.threads)
+            if x is not None:
+                return x
+        return None
+
     def _shifted_visits(self, team: Sequence[VehicleView], cpv: CheckpointVars
                         ) -> list[tuple[tuple[int, int], ...]]:
         """The previous plan's visits, one step later, in this model's indices."""
@@ -1117,7 +1298,8 @@ class MpcController:
                   everyone: Sequence[VehicleView] = ()) -> MpcCommand:
         """The safe command: for a double integrator among double-integrator
         teammates (``everyone``: all known, not only the subsystem) the
-        :func:`cooperative_fallback`; else braking / hold heading, with an
+        :func:`cooperative_fallback`; for a fixed-wing among teammates the
+        :func:`maneuver_fallback`; else braking / hold heading, with an
         :func:`evasive_control` move if braking is not clear of the subsystem."""
         st = self.settings
         self._prev = None
@@ -1137,9 +1319,20 @@ class MpcController:
                 self._log.warn("coop", "MPC for %s: cooperative fallback failed: %s",
                                own.vehicle_id, exc)
                 coop = None
+        man = None
+        if (coop is None and st.collision != "off" and mates
+                and getattr(own.model, "kind", "") == "fixed_wing"):
+            try:
+                man = maneuver_fallback(own, mates, dt_s=st.dt_s, horizon=st.horizon)
+            except Exception as exc:  # noqa: BLE001 - fall through to hold heading
+                self._log.warn("coop", "MPC for %s: manoeuvre fallback failed: %s",
+                               own.vehicle_id, exc)
         if coop is not None:
             vel, ctrl, plan, planned = coop
             reason = f"{reason}; separating planes ({planned:.2f} m planned)"
+        elif man is not None:
+            vel, ctrl, plan, planned = man
+            reason = f"{reason}; joint evasive manoeuvre ({planned:.1f} m predicted)"
         elif mates and isinstance(own.model, DoubleIntegrator):
             clear = first_step_clearance(own.model, own.state, ctrl, mates, dt_s=st.dt_s)
             if clear < st.d_col_m + st.collision_margin_m:

@@ -9,9 +9,13 @@ Keys (DESIGN 2.5):
   loop). Per controller call: build, solve (heuristic + LP + HiGHS) and total
   time {median, p95, max}; MILP rows/cols/binaries (median); MIP gap at return
   (p95 over the calls where HiGHS reported one); how the plan was obtained.
-* ``fixed_wing_pair``: two fixed-wing UAVs (PWA model, 8 partitions) on
-  crossing courses with hard collision avoidance and goal waypoints, through
-  the same controller.
+* ``fixed_wing_pair``: two fixed-wing UAVs (PWA model, 8 partitions) head-on
+  on tracks 12 m apart (as ``build_fixed_wing_pair_problem``) with hard
+  collision avoidance (d_col = 20 m) and goal waypoints, through the same
+  controller with its manoeuvre MIP start; the nonlinear model (2.27) is the
+  plant, separation sampled 10x per step. (Tracks 5 m apart at 300 m are
+  infeasible with Table 3.1 limits: HiGHS proves it, the vehicles fly the
+  joint evasive manoeuvre until a plan exists.)
 * ``cmommt_3x6``: random CMOMMT subsystems, 3 robots / 6 targets, N = 5
   (``agents.control.cmommt.build_cmommt_problem``), solved with a 1 s limit.
 * ``patrol_quality``: checkpoints-only Table 4.1 patrol, 2 vehicles, 150 s
@@ -79,30 +83,35 @@ def _fixed_wing_pair(steps: int) -> dict[str, Any]:
     except ImportError as exc:  # pragma: no cover - depends on the fixed-wing module
         return {"note": f"fixed-wing model not available: {exc}"}
     model = FixedWing()
+    from agents.control.fixed_wing import step_nonlinear
+
     st = MpcSettings(dt_s=1.0, horizon=10, n_d=8, d_col_m=20.0, q1=1.0, max_subsystem=2,
-                     time_limit_s=1.0, collision="hard", heuristic=False)
+                     time_limit_s=1.0, collision="hard")
     speed = float(model.spec.speed_m_s)
-    # head-on: A flies east from (-150, 0), B west from (150, 5); goals behind each other
+    # head-on: A flies east from (-150, 0), B west from (150, 12); goals behind each other
+    off = 12.0
     states = [np.array([-150.0, 0.0, 50.0, 0.0, 0.0, 0.0]),
-              np.array([150.0, 5.0, 50.0, math.pi, 0.0, 0.0])]
-    goals = [np.array([400.0, 0.0, 50.0]), np.array([-400.0, 0.0, 50.0])]
+              np.array([150.0, off, 50.0, math.pi, 0.0, 0.0])]
+    goals = [np.array([400.0, off, 50.0]), np.array([-400.0, 0.0, 50.0])]
     ctrls = [MpcController(st) for _ in states]
     cmds: list[MpcCommand] = []
     min_sep = math.inf
     for _ in range(steps):
         views = [VehicleView(f"fw{i}", model, states[i].copy(), goals[i])
                  for i in range(2)]
-        new = []
+        us = []
         for i in range(2):
             cmd = ctrls[i].step(views[i], [views[1 - i]])
             cmds.append(cmd)
-            new.append(model.step(states[i], cmd.control, st.dt_s))
-        states = new
-        min_sep = min(min_sep, float(np.linalg.norm(states[0][:3] - states[1][:3])))
+            us.append(cmd.control)
+        for _ in range(10):
+            states = [step_nonlinear(model.spec, states[i], us[i], st.dt_s / 10)
+                      for i in range(2)]
+            min_sep = min(min_sep, float(np.linalg.norm(states[0][:3] - states[1][:3])))
     out = _command_stats(cmds)
     out.update(steps=steps, time_limit_s=st.time_limit_s, d_col_m=st.d_col_m,
                speed_m_s=speed, min_separation_m=min_sep,
-               note="own builder (head-on pair, PWA model step as plant)")
+               note="head-on pair 12 m apart, manoeuvre MIP start, nonlinear plant")
     return out
 
 
@@ -164,7 +173,7 @@ def run(*, quick: bool, progress: bool = True) -> dict[str, Any]:
         ("table41", lambda: _table41(2, steps)),
         ("table41_3uav", lambda: _table41(3, steps)),
         ("table41_4uav", lambda: _table41(4, steps)),
-        ("fixed_wing_pair", lambda: _fixed_wing_pair(4 if quick else 20)),
+        ("fixed_wing_pair", lambda: _fixed_wing_pair(10 if quick else 20)),
         ("cmommt_3x6", lambda: _cmommt(3 if quick else 30)),
         ("patrol_quality", lambda: _patrol_quality(1 if quick else 3, 30.0 if quick else 150.0)),
     ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,13 +14,25 @@ from agents.control.fixed_wing import (
     FixedWing,
     add_fixed_wing,
     build_fixed_wing_pair_problem,
+    copy_binaries,
+    maneuvers,
     pwa_matrices,
     simulate_nonlinear,
     simulate_pwa,
+    step_nonlinear,
     wrap_heading,
 )
 from agents.control.hybridization import OPTIMAL_8, TABLE_2_1
 from agents.control.milp import Milp
+from agents.control.mpc import (
+    MpcCommand,
+    MpcController,
+    MpcSettings,
+    VehicleView,
+    maneuver_fallback,
+    safe_command,
+    solve_fixed_lp,
+)
 from agents.vehicles.models import FixedWingSpec
 
 SPEC = FixedWingSpec()  # Table 3.1: 18 m/s, 2 m/s, 9 deg/s, 0.16 m/s^2, 0.3 deg/s^2
@@ -188,3 +201,82 @@ def test_head_on_pair_keeps_separation() -> None:
 def test_too_long_horizon_rejected() -> None:
     with pytest.raises(ValueError, match="wrap"):
         add_fixed_wing(Milp(), spec=SPEC, horizon=50, dt_s=1.0, x0=[0, 0, 0, 0, 0, 0])
+
+
+# -------------------------------------- MPC of a fixed-wing pair (sec. 4.6.1)
+def _fw_pair_loop(offset_m: float, steps: int, **overrides: object
+                  ) -> tuple[float, list[MpcCommand]]:
+    """Two fixed-wings head-on on tracks ``offset_m`` apart, each with its own
+    MPC (hard avoidance, d_col = 20 m); nonlinear plant (2.27) sampled 10x per
+    step."""
+    model = FixedWing()
+    kw: dict[str, Any] = dict(dt_s=1.0, horizon=10, n_d=8, d_col_m=20.0, q1=1.0,
+                              max_subsystem=2, time_limit_s=1.0, collision="hard")
+    kw.update(overrides)
+    st = MpcSettings(**kw)
+    states = [np.array([-150.0, 0.0, 50.0, 0.0, 0.0, 0.0]),
+              np.array([150.0, offset_m, 50.0, math.pi, 0.0, 0.0])]
+    goals = [np.array([400.0, offset_m, 50.0]), np.array([-400.0, 0.0, 50.0])]
+    ctrls = [MpcController(st) for _ in states]
+    cmds: list[MpcCommand] = []
+    smin = math.inf
+    for _ in range(steps):
+        views = [VehicleView(f"fw{i}", model, states[i].copy(), goals[i]) for i in range(2)]
+        us = []
+        for i in range(2):
+            cmd = ctrls[i].step(views[i], [views[1 - i]])
+            cmds.append(cmd)
+            us.append(cmd.control)
+        for _ in range(10):
+            states = [step_nonlinear(model.spec, states[i], us[i], 0.1) for i in range(2)]
+            smin = min(smin, float(np.linalg.norm(states[0][:3] - states[1][:3])))
+    return smin, cmds
+
+
+def test_fixed_wing_pair_gets_real_plans_and_keeps_separation() -> None:
+    # 12 m apart: flying on (hold heading) would pass at 12 m < d_col. The
+    # manoeuvre MIP start alone (HiGHS skipped: min_improve_s) must give plans.
+    smin, cmds = _fw_pair_loop(12.0, 10, min_improve_s=10.0)
+    assert all(c.status != "fallback" for c in cmds), {c.reason for c in cmds}
+    assert {c.source for c in cmds} == {"heuristic"}
+    assert smin >= 20.0
+
+
+def test_fixed_wing_maneuvers_are_feasible_in_the_milp() -> None:
+    fw = FixedWing()
+    x0 = np.array([0.0, 0.0, 50.0, math.radians(178.0), 0.5, math.radians(2.0)])
+    m = Milp()
+    vv = fw.add_to(m, horizon=8, dt_s=1.0, x0=x0)
+    integ = np.flatnonzero(m.is_integer(np.arange(m.num_cols)))
+    man = maneuvers(fw.spec, x0, horizon=8, dt_s=1.0)
+    assert len(man) == 9
+    for inputs, states in man:
+        bins = copy_binaries(vv.extra, states[:8, 3])
+        assert bins is not None
+        # copies, trajectory and inputs fixed: the LP must find the auxiliaries
+        cols = np.array(list(bins) + vv.extra["state"].ravel().tolist()
+                        + vv.ctrl.ravel().tolist())
+        vals = np.array(list(bins.values()) + states.ravel().tolist()
+                        + inputs.ravel().tolist())
+        assert set(integ.tolist()) <= set(cols.tolist())
+        x = solve_fixed_lp(m, cols, vals, integer_cols=integ, time_limit_s=5.0)
+        assert x is not None and m.max_violation(x) < 1e-6
+    # some manoeuvre crosses the +-pi wrap within 8 s
+    assert any(np.max(np.abs(st[:, 3])) > math.pi for _, st in man)
+
+
+def test_maneuver_fallback_is_joint_and_consistent() -> None:
+    fw = FixedWing()
+    a = VehicleView("a", fw, np.array([-150.0, 0.0, 50.0, 0.0, 0.0, 0.0]))
+    b = VehicleView("b", fw, np.array([150.0, 5.0, 50.0, math.pi, 0.0, 0.0]))
+    ra = maneuver_fallback(a, [b], dt_s=1.0, horizon=10)
+    rb = maneuver_fallback(b, [a], dt_s=1.0, horizon=10)
+    assert ra is not None and rb is not None
+    assert ra[3] == rb[3]  # the same joint manoeuvre, seen from both sides
+    pa = safe_command(fw, a.state, dt_s=1.0, horizon=10)[2]
+    pb = safe_command(fw, b.state, dt_s=1.0, horizon=10)[2]
+    hold = float(np.min(np.linalg.norm(pa - pb, axis=1)))  # ~5 m: both fly on
+    assert ra[3] > hold + 5.0
+    # each flies its half of one joint manoeuvre: together they realize it
+    assert math.isclose(float(np.min(np.linalg.norm(ra[2][1:] - rb[2][1:], axis=1))), ra[3],
+                        rel_tol=0.0, abs_tol=0.5)
