@@ -11,7 +11,7 @@ events) and the checkpoint sets in force (``checkpoints_sent`` events).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgspec
 from sqlalchemy import select
@@ -22,7 +22,9 @@ from agents.protocol.scenario import Scenario
 from backend.models import Estimate as EstimateRow
 from backend.models import Event, EventKind, Telemetry
 from backend.models import Measurement as MeasurementRow
-from skyplume.simulate.result import Collected, build_result, json_safe
+
+if TYPE_CHECKING:
+    from skyplume.simulate.result import Collected
 
 
 def _specs(items: Any) -> list[CheckpointSpec]:
@@ -34,6 +36,10 @@ def _specs(items: Any) -> list[CheckpointSpec]:
 
 def collected_from_db(db: Session, mission_id: int, scenario: Scenario) -> Collected:
     """What :func:`build_result` needs, read from the mission's stored data."""
+    # imported here: the result code pulls in the numerics (CasADi, SciPy), which
+    # the service should not pay for at start-up
+    from skyplume.simulate.result import Collected
+
     col = Collected()
     dt = scenario.mpc.dt
     first_wall = last_wall = None
@@ -76,6 +82,8 @@ def collected_from_db(db: Session, mission_id: int, scenario: Scenario) -> Colle
 
 def mission_result(db: Session, mission_id: int, scenario: Scenario) -> dict[str, Any]:
     """The result document of a mission (strict JSON: NaN/inf become null)."""
+    from skyplume.simulate.result import build_result, json_safe
+
     col = collected_from_db(db, mission_id, scenario)
     doc = build_result(scenario, col)
     doc["source"] = "service"

@@ -124,6 +124,7 @@ class _Run:
     finalizing: bool = False
     lost: set[str] = field(default_factory=set)
     checked_restart: bool = False
+    ended_unseen: bool = False
     backfill_s: float = field(default_factory=time.monotonic)
     backfill: Future[int] | None = None
 
@@ -271,9 +272,7 @@ class AgentSupervisor:
             with self._lock:
                 run = self._runs.get(mission_id)
                 if run is not None and run.world_over_s is None:
-                    link = self.bridge.link(mission_id)
                     run.world_over_s = time.monotonic()
-                    run.world_failed = not (link is not None and link.ending)
         self._wake.set()
 
     def on_tick(self, mission_id: int, tick: Tick) -> None:
@@ -354,6 +353,11 @@ class AgentSupervisor:
                 proc.reported = True
             run.procs[name] = proc
         alive = {v.vehicle_id: v.alive for v in mission.vehicles}
+        world = run.procs.get("world")
+        if world is None or world.returncode is not None:
+            # the world ended while the service was down (or was never found):
+            # finish with what is stored, unless its token shows up (remote world)
+            run.ended_unseen = True
         with self._lock:
             self._runs[mission.id] = run
         checkpoints = PublishedCheckpoints(
@@ -397,12 +401,16 @@ class AgentSupervisor:
                     self.bridge.mark_vehicle(
                         run.mission_id, p.vehicle, up=False,
                         reason=f"agent process exited with status {rc}", data={"exit": rc})
-            elif p.spec_name == "world" and run.world_over_s is None:
-                run.world_over_s = now
-                run.world_failed = rc != 0 and not (link is not None and link.ending)
+            elif p.spec_name == "world":
+                run.world_failed = rc not in (0, -1)  # -1: not our child, status unknown
+                if run.world_over_s is None:
+                    run.world_over_s = now
         if run.adopted and not run.checked_restart and now - run.started_s > \
                 self.restart_grace_s and link is not None:
             run.checked_restart = True
+            if run.ended_unseen and not link.world_alive and run.world_over_s is None:
+                run.world_over_s = now - self.report_wait_s  # nothing left to wait for
+                link.ending = True
             with link.lock:
                 silent = [v for v, up in link.alive.items() if up]
             heard = self._alive_tokens(run)
@@ -423,10 +431,26 @@ class AgentSupervisor:
             waiting = self._agents_to_hear(run)
             if not waiting or now - run.world_over_s >= self.report_wait_s:
                 lost_all = bool(run.lost) and run.lost >= {v.id for v in run.scenario.vehicles}
-                failed = run.world_failed or lost_all
-                why = ("the world process ended before the mission did" if run.world_failed
-                       else "every vehicle was lost" if lost_all else "mission complete")
+                early = self._ended_early(run)
+                failed = early or lost_all or (run.world_failed
+                                               and not (link is not None and link.ending))
+                why = ("the world process ended before the mission did" if early
+                       else "the world process failed" if failed and not lost_all
+                       else "every vehicle was lost" if lost_all
+                       else "the mission ended while the service was down"
+                       if run.ended_unseen and link is not None and not link.world_alive
+                       else "mission complete")
                 self._finalize(run, failed=failed, message=why)
+
+    def _ended_early(self, run: _Run) -> bool:
+        """The world is gone, yet it never announced the end and mission time fell short."""
+        if run.ended_unseen:
+            return False  # ended while the service was down: nothing to judge by
+        link = self.bridge.link(run.mission_id)
+        if link is None:
+            return True
+        end_t = run.scenario.duration - run.scenario.mpc.dt - 1e-6
+        return not link.ending and link.t_s < end_t
 
     def _alive_tokens(self, run: _Run) -> set[str]:
         link = self.bridge.link(run.mission_id)

@@ -67,7 +67,7 @@ def penalties_row(m: Penalties) -> dict[str, Any]:
 
 def event_row(m: AgentEvent) -> dict[str, Any]:
     return {"vehicle_id": m.vehicle, "seq": m.seq, "t": m.t_s, "kind": m.kind[:32],
-            "message": m.detail[:2000], "actor": f"agent {m.vehicle}"}
+            "message": m.detail[:2000], "actor": f"agent {m.vehicle}", "data": None}
 
 
 def row_of(stream: str, msg: Any) -> dict[str, Any]:

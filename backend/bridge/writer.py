@@ -232,9 +232,14 @@ class IngestWriter:
     def _apply(self, db: Session, rows: dict[str, list[Row]],
                vehicles: dict[tuple[int, str], dict[str, Any]]) -> None:
         for stream, rs in rows.items():
-            inserted = insert_batch(db, stream, rs)
-            self.stats.stored += inserted
-            self.stats.duplicates += len(rs) - inserted
+            # one statement per column set (executemany needs the same keys in every row)
+            shapes: dict[frozenset[str], list[Row]] = {}
+            for r in rs:
+                shapes.setdefault(frozenset(r), []).append(r)
+            for group in shapes.values():
+                inserted = insert_batch(db, stream, group)
+                self.stats.stored += inserted
+                self.stats.duplicates += len(group) - inserted
         for (mission_id, vehicle_id), fields in vehicles.items():
             values: dict[str, Any] = {k: fields[k] for k in ("alive", "mode", "last_seen")
                                       if k in fields}
