@@ -135,6 +135,10 @@ class MpcSettings:
             and a ``time_limit_s`` that never binds, a step's result does not
             depend on the machine's speed or load. About 50 ms per check on the
             Table 4.1 subsystem (2 checks ~ the 100 ms design budget).
+        safety_filter: double integrators: a plan whose first move is not
+            ``d_col + collision_margin`` clear of everything the teammates can
+            reach within the step (:func:`first_step_clearance`) is replaced
+            by the :func:`cooperative_fallback` (status ``fallback``).
     """
 
     dt_s: float = 1.0
@@ -170,6 +174,7 @@ class MpcSettings:
     domain_lb_m: tuple[float, float, float] | None = None
     domain_ub_m: tuple[float, float, float] | None = None
     mip_work_checks: int | None = None
+    safety_filter: bool = True
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
@@ -833,6 +838,21 @@ class MpcController:
                            res.status, res.message)
             return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
                                   res=res, prob=prob, team=team, everyone=teammates)
+        if (st.safety_filter and st.collision != "off" and len(team) > 1
+                and isinstance(own.model, DoubleIntegrator)):
+            # the plan's first move must be clear of everything the teammates
+            # can reach within the step, whatever their own plans; otherwise
+            # the separating planes, which every vehicle in this situation
+            # computes alike (a pair where one is clear is safe anyway)
+            u0 = x[prob.vehicles[0].ctrl[0]]
+            clear = first_step_clearance(own.model, own.state, u0, team[1:], dt_s=st.dt_s)
+            if clear < st.d_col_m + st.collision_margin_m:
+                self._log.warn("filter", "MPC for %s: plan's first move only %.2f m clear of "
+                               "the teammates' reach; separating planes", own.vehicle_id,
+                               clear)
+                return self._fallback(own, ids, f"first move {clear:.2f} m clear", t0,
+                                      t_build, res=res, prob=prob, team=team,
+                                      everyone=teammates)
         return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
                              start_visits if source == "heuristic" else None)
 
