@@ -1,5 +1,9 @@
 """Every example in docs/api.md runs against a live ``skyplume serve``, on both databases.
 
+The examples include the end-to-end script: a mission launched in fast
+simulation (real agent processes over the service's Zenoh router), a priority
+edited while it flies, telemetry, estimates and the result read back.
+
 The ``sh`` blocks run in order as one bash script (``set -euo pipefail``), then
 the ``python`` blocks in order as one Python script; other blocks are output
 samples. The server is the real command on a free 127.0.0.1 port.
@@ -36,23 +40,27 @@ def _free_port() -> int:
         return port
 
 
-def _env(database_url: str, base_url: str) -> dict[str, str]:
+def _env(database_url: str, base_url: str, tmp_path: Path) -> dict[str, str]:
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     env["DATABASE_URL"] = database_url
     env["SKYPLUME_URL"] = base_url
+    # the service's own Zenoh router on a free loopback port; launched agents end with it
+    env["SKYPLUME_ZENOH_LISTEN"] = f"tcp/127.0.0.1:{_free_port()}"
+    env["SKYPLUME_AGENT_LOG_DIR"] = str(tmp_path / "agents")
+    env["SKYPLUME_STOP_AGENTS_ON_EXIT"] = "true"
     env.pop("SKYPLUME_BOOTSTRAP_TOKEN", None)
     return env
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
 def live_server(
-    request: pytest.FixtureRequest, new_database: Callable[[str], str]
+    request: pytest.FixtureRequest, new_database: Callable[[str], str], tmp_path: Path
 ) -> Iterator[dict[str, str]]:
     database_url = new_database(request.param)
     port = _free_port()
     base_url = f"http://127.0.0.1:{port}"
-    env = _env(database_url, base_url)
+    env = _env(database_url, base_url, tmp_path)
     proc = subprocess.Popen(
         [sys.executable, "-m", "skyplume.cli", "serve", "--port", str(port),
          "--log-level", "warning"],
@@ -93,11 +101,14 @@ def test_examples_run(live_server: dict[str, str]) -> None:
     assert '"status":"ok"' in sh.stdout
     assert '"loc":["body","vehicles",1,"v_max"]' in sh.stdout
     assert "draft ['uav0', 'uav1']" in sh.stdout
-    assert "no agent supervisor" in sh.stdout
+    assert "launched: running" in sh.stdout
+    assert "after stop: stopped result: True" in sh.stdout
     assert "x,y,z,t,value" in sh.stdout
 
     py = subprocess.run([sys.executable, "-c", "\n".join(blocks("python"))], cwd=REPO,
                         env=live_server, capture_output=True, text=True, timeout=120)
     assert py.returncode == 0, f"python example failed:\n{py.stdout}\n{py.stderr}"
-    assert "launch: 501" in py.stdout
-    assert "['add', 'edit'] edits of cp0" in py.stdout
+    assert "every vehicle flies with checkpoint set version 4" in py.stdout
+    assert "mission finished" in py.stdout
+    assert "['add', 'edit'] edits of cp2" in py.stdout
+    assert "launch again: 409" in py.stdout
