@@ -15,6 +15,8 @@ SECTIONS: dict[str, tuple[str, str]] = {}
 SECTIONS["design"] = ("skyplume.bench.design", "run")
 SECTIONS["simulate"] = ("skyplume.bench.simulate", "run")
 SECTIONS["mpc"] = ("skyplume.bench.mpc", "run")
+SECTIONS["ingest"] = ("skyplume.bench.service", "run_ingest")
+SECTIONS["rest"] = ("skyplume.bench.service", "run_rest")
 
 
 def timing_stats(samples_s: list[float]) -> dict[str, float]:
