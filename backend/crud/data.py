@@ -10,8 +10,13 @@ from sqlalchemy import and_, or_, select
 from sqlalchemy.orm import Session
 
 from backend.crud.errors import InvalidError
-from backend.models import STREAMS, Event
+from backend.models import STREAMS, Event, Mission
 from backend.schemas.common import CursorError, decode_cursor, encode_cursor
+
+
+def mission_exists(db: Session, mission_id: int) -> bool:
+    """Whether the mission exists (one indexed lookup, nothing loaded)."""
+    return db.scalar(select(Mission.id).where(Mission.id == mission_id)) is not None
 
 
 def query_stream(
@@ -35,7 +40,8 @@ def query_stream(
         limit: page size.
 
     Returns:
-        The rows and the cursor of the next page (None on the last one).
+        The rows (column name -> value) and the cursor of the next page (None on
+        the last one).
 
     Raises:
         InvalidError: a malformed cursor or an empty time range.
@@ -56,10 +62,15 @@ def query_stream(
         except CursorError as exc:
             raise InvalidError(str(exc), loc=("query", "cursor")) from None
         query = query.where(or_(model.t > ct, and_(model.t == ct, model.id > cid)))
-    rows = list(db.scalars(query.order_by(model.t, model.id).limit(limit + 1)))
+    # Core rows (column mappings), not ORM objects: pages are read-only and this is
+    # the hot path of every console poll.
+    table = model.__table__
+    query = query.with_only_columns(*table.c)
+    rows = [dict(r) for r in db.execute(query.order_by(model.t, model.id).limit(limit + 1))
+            .mappings()]
     if len(rows) > limit:
         last = rows[limit - 1]
-        return rows[:limit], encode_cursor(last.t, last.id)
+        return rows[:limit], encode_cursor(last["t"], last["id"])
     return rows, None
 
 

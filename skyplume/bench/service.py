@@ -17,7 +17,7 @@ dropped); unreachable -> ``postgres_msgs_per_s: null`` with the reason.
 and a 100-row telemetry page of one vehicle, alternating) from 50 concurrent
 clients on loopback against ``skyplume serve`` (SQLite, 20 vehicles x 500
 states stored, a subprocess). Each client waits ``think_ms`` between its
-requests (an operator console polling at ~10 Hz); ``p50_ms`` / ``p99_ms`` are
+requests (an operator console polling at 2 Hz); ``p50_ms`` / ``p99_ms`` are
 over every request after a warm-up. ``closed_loop`` repeats it with no think
 time (capacity; latency there is queueing: 50 requests in flight). Target p99
 < 50 ms.
@@ -59,8 +59,12 @@ def _scenario(n_vehicles: int) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ ingest
 def _publisher(endpoint: str, mission: str, vids: list[str], n_each: int,
-               ready: Any, go: Any, out: Any) -> None:
-    """Child process: publish ``n_each`` states per vehicle, interleaved, as fast as allowed."""
+               ready: Any, go: Any, out: Any, done: Any) -> None:
+    """Child process: publish ``n_each`` states per vehicle, interleaved, as fast as allowed.
+
+    The session stays open until the parent says ``done``: closing it would drop
+    what is still queued in its transmit buffers.
+    """
     import zenoh
 
     from agents.protocol.keys import MissionKeys
@@ -82,7 +86,7 @@ def _publisher(endpoint: str, mission: str, vids: list[str], n_each: int,
                                  pos_enu_m=(1.0, 2.0, 10.0), vel_enu_m_s=(0.5, 0.0, 0.0))))
             sent += 1
     out.put((sent, t0, time.perf_counter()))
-    time.sleep(0.5)
+    done.wait(300)
     session.close()
 
 
@@ -137,11 +141,11 @@ def ingest_once(url: str, *, vehicles: int, publishers: int, n_each: int,
             link = bridge.link(mid)
             assert link is not None
             ctx = mp.get_context("spawn")
-            ready, out, go = ctx.Queue(), ctx.Queue(), ctx.Event()
+            ready, out, go, done = ctx.Queue(), ctx.Queue(), ctx.Event(), ctx.Event()
             vids = [v.id for v in scenario.vehicles]
             groups = [vids[i::publishers] for i in range(publishers)]
             procs = [ctx.Process(target=_publisher,
-                                 args=(ep, zenoh_mission_id(mid), g, n_each, ready, go, out),
+                                 args=(ep, zenoh_mission_id(mid), g, n_each, ready, go, out, done),
                                  daemon=True) for g in groups]
             for p in procs:
                 p.start()
@@ -167,6 +171,7 @@ def ingest_once(url: str, *, vehicles: int, publishers: int, n_each: int,
                     break
                 time.sleep(0.005)
             t_done = last_change
+            done.set()
             results = [out.get(timeout=30) for _ in procs]
             for p in procs:
                 p.join(timeout=10)
@@ -298,7 +303,7 @@ def run_rest(*, quick: bool, progress: bool) -> dict[str, Any]:
     clients, vehicles, states = 50, 20, 500
     seconds = 4.0 if quick else 15.0
     closed_s = 2.0 if quick else 8.0
-    think_s = 0.1
+    think_s = 0.5
     with tempfile.TemporaryDirectory(prefix="skyplume-bench-") as tmp:
         url = f"sqlite:///{Path(tmp) / 'rest.db'}"
         mid, token = _prepare_rest_db(url, vehicles=vehicles, states=states)

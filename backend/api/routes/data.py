@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from datetime import UTC, datetime
+from functools import lru_cache
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import StreamingResponse
-from pydantic import BaseModel
+from fastapi.responses import Response, StreamingResponse
+from pydantic import BaseModel, TypeAdapter
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.api.deps import MissionId, ReaderDep, SessionDep
@@ -52,6 +53,11 @@ def _vehicles(vehicle: list[str] | None) -> list[str]:
     return vehicles
 
 
+@lru_cache(maxsize=16)
+def _page_adapter(schema: type[BaseModel]) -> TypeAdapter[Any]:
+    return TypeAdapter(Page[schema])  # type: ignore[valid-type]
+
+
 def _stream_page(
     db: Session,
     stream: str,
@@ -62,13 +68,19 @@ def _stream_page(
     t_max: float | None,
     cursor: str | None,
     limit: int,
-) -> dict[str, Any]:
-    get_mission(db, mission_id)
+) -> Response:
+    if not crud.mission_exists(db, mission_id):
+        raise NotFoundError(f"mission {mission_id} not found")
     rows, next_cursor = crud.query_stream(
         db, stream, mission_id, vehicles=_vehicles(vehicle), t_min=t_min, t_max=t_max,
         cursor=cursor, limit=limit,
     )
-    return {"items": [schema.model_validate(r) for r in rows], "next_cursor": next_cursor}
+    db.close()
+    # validated once and serialized by pydantic-core (the route's response_model
+    # documents the same shape)
+    adapter = _page_adapter(schema)
+    page = adapter.validate_python({"items": rows, "next_cursor": next_cursor})
+    return Response(adapter.dump_json(page), media_type="application/json")
 
 
 @router.get("/telemetry", response_model=Page[TelemetryPublic], responses=READ)
@@ -180,7 +192,8 @@ def _csv_rows(
                 db, "measurements", mission_id, vehicles=vehicles, t_min=t_min, t_max=t_max,
                 cursor=cursor, limit=CSV_CHUNK_ROWS,
             )
-        yield "".join(f"{r.x!r},{r.y!r},{r.z!r},{r.t!r},{r.value!r}\n" for r in rows)
+        yield "".join(f"{r['x']!r},{r['y']!r},{r['z']!r},{r['t']!r},{r['value']!r}\n"
+                      for r in rows)
         if cursor is None:
             return
 
