@@ -1278,7 +1278,7 @@ class MpcController:
                       team: Sequence[VehicleView] = ()) -> MpcCommand | None:
         """The previous plan's next move (a plan that existed and was feasible for
         the predicted state), when this step's solve produced nothing -- unless
-        that move could come within ``d_col`` of what a teammate can reach
+        that move could come within ``d_col`` + margin of what a teammate can reach
         within the step from its *current* state (then ``None``: brake/evade)."""
         prev = self._prev
         if (prev is None or prev.controls is None or prev.velocities is None
@@ -1290,9 +1290,9 @@ class MpcController:
         st = self.settings
         clear = first_step_clearance(own.model, own.state, prev.controls[k], team[1:],
                                      dt_s=st.dt_s)
-        if clear < st.d_col_m:
+        if clear < st.d_col_m + st.collision_margin_m:
             self._log.warn("stale", "MPC for %s: the previous plan's next move is not clear "
-                           "of the teammates (%.2f m < d_col)", own.vehicle_id, clear)
+                           "of the teammates (%.2f m < d_col + margin)", own.vehicle_id, clear)
             return None
         prev.age = k
         # later visits of the old plan are one step closer
