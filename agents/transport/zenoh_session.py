@@ -386,8 +386,11 @@ def request(session: zenoh.Session, key: str, req: msgspec.Struct, reply_cls: ty
         TimeoutError: no reply within ``timeout_s``.
         ProtocolError: the replier answered with an error or an undecodable reply.
     """
+    # No consolidation: the first reply is returned as soon as it arrives instead of
+    # after the whole query (which, with a dead router in the path, waits out the timeout).
     replies = session.get(key, payload=encode(req), encoding=_JSON, timeout=timeout_s,
-                          target=zenoh.QueryTarget.BEST_MATCHING)  # fmt: skip
+                          target=zenoh.QueryTarget.BEST_MATCHING,
+                          consolidation=zenoh.ConsolidationMode.NONE)  # fmt: skip
     errors: list[str] = []
     for reply in replies:
         ok = reply.ok
