@@ -235,7 +235,7 @@ class SkyplumeClient:
     def launch(
         self, mission_id: int, *, speed: float | None = None, fast: bool = False
     ) -> MissionPublic:
-        """Start the mission's agents (501 while the server has no agent launcher)."""
+        """Start the mission's agents (simulated: the service launches one process per vehicle)."""
         body = {"speed": speed, "fast": fast}
         response = self._request("POST", f"/missions/{mission_id}/launch", json=body)
         return MissionPublic.model_validate(response.json())
