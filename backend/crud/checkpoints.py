@@ -18,7 +18,7 @@ from agents.protocol.scenario import Checkpoint as ScenarioCheckpoint
 from agents.protocol.scenario import Domain
 from backend.crud.errors import ConflictError, InvalidError, NotFoundError, rollback_on_error
 from backend.crud.events import record_event
-from backend.crud.missions import TERMINAL_STATUSES, get_mission, lock_mission
+from backend.crud.missions import TERMINAL_STATUSES, edit_row, get_mission, lock_mission
 from backend.models import Checkpoint, CheckpointEdit, EventKind, Mission
 from backend.schemas.checkpoint import CheckpointUpdate
 
@@ -67,17 +67,7 @@ def _history(
     new: dict[str, Any] | None,
 ) -> None:
     version = mission.checkpoint_version
-    db.add(
-        CheckpointEdit(
-            mission_id=mission.id,
-            checkpoint_id=checkpoint_id,
-            version=version,
-            action=action,
-            actor=actor,
-            old=old,
-            new=new,
-        )
-    )
+    db.add(edit_row(mission.id, checkpoint_id, version, action, actor, old, new))
     kind = {"add": EventKind.checkpoint_add, "edit": EventKind.checkpoint_edit,
             "delete": EventKind.checkpoint_delete}[action]
     record_event(

@@ -152,13 +152,13 @@ def create_mission(db: Session, scenario: Scenario, *, actor: str) -> Mission:
     db.add(mission)
     db.flush()
     for cp in mission.checkpoints:
-        db.add(_edit_row(mission.id, cp.checkpoint_id, 1, "add", actor, None, cp.document()))
+        db.add(edit_row(mission.id, cp.checkpoint_id, 1, "add", actor, None, cp.document()))
     record_event(db, mission.id, EventKind.created, actor=actor, message=f"created {mission.name}")
     db.commit()
     return get_mission(db, mission.id)
 
 
-def _edit_row(
+def edit_row(
     mission_id: int,
     checkpoint_id: str,
     version: int,
@@ -167,6 +167,7 @@ def _edit_row(
     old: dict[str, Any] | None,
     new: dict[str, Any] | None,
 ) -> CheckpointEdit:
+    """One row of a checkpoint's version history (who, when, old/new)."""
     return CheckpointEdit(
         mission_id=mission_id,
         checkpoint_id=checkpoint_id,
@@ -242,7 +243,7 @@ def _replace_checkpoints(db: Session, mission: Mission, scenario: Scenario, *, a
     changed = False
     for cid, cp in old.items():
         if cid not in new:
-            db.add(_edit_row(mission.id, cid, version, "delete", actor, cp.document(), None))
+            db.add(edit_row(mission.id, cid, version, "delete", actor, cp.document(), None))
             changed = True
     rows = []
     for row in _checkpoint_rows(scenario, version):
@@ -252,7 +253,7 @@ def _replace_checkpoints(db: Session, mission: Mission, scenario: Scenario, *, a
         else:
             action = "add" if before is None else "edit"
             old_doc = None if before is None else before.document()
-            db.add(_edit_row(mission.id, row.checkpoint_id, version, action, actor, old_doc,
+            db.add(edit_row(mission.id, row.checkpoint_id, version, action, actor, old_doc,
                              row.document()))
             changed = True
         rows.append(row)
