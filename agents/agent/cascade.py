@@ -913,7 +913,8 @@ class Cascade:
             vehicle=self.vehicle_id, seq=self._next_seq("state"), t_s=now_s, kind=self.me.kind,
             pos_enu_m=own.pos_enu_m, vel_enu_m_s=own.vel_enu_m_s, heading_rad=own.heading_rad,
             yaw_rate_rad_s=own.yaw_rate_rad_s, mode=mode,
-            neighbors=tuple(self.teammates_in_range(now_s)))]
+            neighbors=tuple(self.teammates_in_range(now_s)),
+            checkpoint_version=self._cp_version)]
         if self._plan is not None:
             out.append(Plan(vehicle=self.vehicle_id, seq=self._next_seq("plan"), t_s=now_s,
                             dt_s=self.settings.dt_s,

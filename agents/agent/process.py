@@ -7,7 +7,10 @@ Wires a :class:`~agents.agent.cascade.Cascade` to Zenoh and to a vehicle port:
   the mission id and an endpoint;
 * publishes ``state``, ``measurement``, ``estimate``, ``waypoints``, ``plan``,
   ``penalties`` and ``events`` on its vehicle keys, holds the liveliness token
-  ``alive/<vid>``, answers ``history`` queries (measurements a teammate lacks)
+  ``alive/<vid>``, answers ``history`` queries (team mode: the measurements a
+  teammate lacks; range mode: its own states, measurements, estimates,
+  waypoints, penalties and events from a bounded history,
+  :mod:`agents.agent.history`, by sequence range, for the backend's back-fill)
   and publishes an :class:`~agents.agent.report.AgentReport` at the end;
 * subscribes to every teammate's team keys, to ``checkpoints`` and ``command``,
   and watches ``alive/*``: a teammate whose token vanishes is dropped.
@@ -30,13 +33,14 @@ import math
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
 from agents.agent.cascade import Cascade, Event, StepInputs, TeamMessage, settings_from_scenario
+from agents.agent.history import AgentHistory
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
     AgentEvent,
@@ -96,6 +100,8 @@ class AgentOptions:
             above what the work limit allows (if one binds, determinism is lost
             and the MPC logs a time-limit status).
         linger_s: wait before closing so the report gets out [s].
+        history_capacity: entries kept per published stream for back-fill
+            (kind -> count; others: :data:`agents.agent.history.DEFAULT_CAPACITY`).
     """
 
     lockstep_wait_s: float = 10.0
@@ -106,6 +112,7 @@ class AgentOptions:
     fast_mip_work_checks: int = 2
     fast_safety_limit_s: float = 30.0
     linger_s: float = 0.3
+    history_capacity: Mapping[str, int] | None = None
 
 
 class _Inbox:
@@ -235,6 +242,8 @@ class AgentProcess:
         self._step_cpu_s: list[float] = []
         self._neighbors: set[str] = set()
         self._history_at: dict[str, int] = {}
+        self.history = AgentHistory(self.options.history_capacity)
+        self._tick = -1
         self._pubs: dict[str, Publisher[Any]] = {
             name: publisher(session, keys, name, vehicle_id)
             for name in (*TEAM_STREAMS, "events", "report")
@@ -275,8 +284,13 @@ class AgentProcess:
             return set(self._vanished)
 
     def _on_history(self, req: HistoryRequest) -> HistoryReply:
-        return HistoryReply(responder=self.vid, measurements=self.cascade.missing_for(
-            dict(req.have), as_of_step=req.as_of_tick))
+        if req.seq_from is None:  # team mode: every origin's measurements above ``have``
+            return HistoryReply(responder=self.vid, measurements=self.cascade.missing_for(
+                dict(req.have), as_of_step=req.as_of_tick))
+        page = self.history.page(req.kind, req.seq_from, req.seq_to, limit=req.limit,
+                                 as_of_tick=req.as_of_tick)
+        return HistoryReply(responder=self.vid, kind=req.kind, items=page.items,
+                            next_seq=page.next_seq, oldest_seq=page.oldest_seq)
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; e.g. from a SIGTERM handler)."""
@@ -291,8 +305,10 @@ class AgentProcess:
         self._events[e.kind] += 1
         level = logging.WARNING if e.kind.endswith(("failed", "fallback", "lost")) else logging.INFO
         log.log(level, "%s t=%.1f %s %s", self.vid, e.t_s, e.kind, e.detail)
-        self._pubs["events"].put(AgentEvent(vehicle=self.vid, seq=self._event_seq, t_s=e.t_s,
-                                            kind=e.kind, detail=e.detail[:500]))
+        msg = AgentEvent(vehicle=self.vid, seq=self._event_seq, t_s=e.t_s, kind=e.kind,
+                         detail=e.detail[:500])
+        self.history.record("events", msg, tick=self._tick)
+        self._pubs["events"].put(msg)
 
     def _deliver(self, tick: Tick) -> list[TeamMessage]:
         marks = tick.watermarks if tick.lockstep else None
@@ -355,7 +371,7 @@ class AgentProcess:
             tick = self._next_tick(prev)
             if tick is None:
                 break
-            prev = tick.seq
+            prev = self._tick = tick.seq
             now = tick.t_s
             if tick.stop:
                 break
@@ -376,7 +392,10 @@ class AgentProcess:
             self.port.send_velocity(c.vel_enu_m_s, t_s=now, yaw_rate_rad_s=c.yaw_rate_rad_s,
                                     speed_m_s=c.speed_m_s)
             for msg in actions.publish:
-                self._pubs[_stream_of(msg)].put(msg)
+                stream = _stream_of(msg)
+                if stream != "plan":  # the plan is a live view only, never stored
+                    self.history.record(stream, msg, tick=tick.seq)
+                self._pubs[stream].put(msg)
             for e in actions.events:
                 self._publish_event(e)
             self.cascade.store.mark(tick.seq)

@@ -28,7 +28,7 @@ import msgspec
 
 from agents.protocol.keys import check_id
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Version of every message schema defined here; bump on any incompatible change.
 
 A decoder accepts exactly this version (payloads are JSON with
@@ -38,7 +38,11 @@ error names both versions. History (docs/protocol.md "Schema versions"):
 * 1: first release;
 * 2: ``HistoryRequest.as_of_tick`` replaces the ``"@tick"`` entry of
   ``HistoryRequest.have``; :class:`AgentEvent` / :class:`AgentReport` defined
-  here (they were in ``agents.agent.report``, same tags and fields).
+  here (they were in ``agents.agent.report``, same tags and fields);
+* 3: :class:`State` carries ``checkpoint_version`` (the checkpoint set the
+  agent applies: the acknowledgement the backend reads); history queries by
+  kind and sequence range (``HistoryRequest.kind/seq_from/seq_to/limit``,
+  ``HistoryReply.kind/items/next_seq/oldest_seq``), paginated.
 """
 
 Vec3 = tuple[float, float, float]
@@ -81,6 +85,9 @@ class State(_Msg, tag="state", frozen=True, kw_only=True):
         battery_frac: remaining battery 0..1, ``None`` if unknown (simulation).
         link_ok: the vehicle port's link to the vehicle is healthy.
         neighbors: teammates currently heard (within comm range), sorted.
+        checkpoint_version: version of the :class:`CheckpointSet` the agent
+            applies (0: the mission document's checkpoints, no set received
+            yet). The backend reads checkpoint acknowledgements from it.
     """
 
     vehicle: str
@@ -95,6 +102,7 @@ class State(_Msg, tag="state", frozen=True, kw_only=True):
     battery_frac: float | None = None
     link_ok: bool = True
     neighbors: tuple[str, ...] = ()
+    checkpoint_version: int = 0
 
     def __post_init__(self) -> None:
         _finite("state", (self.t_s, *self.pos_enu_m, *self.vel_enu_m_s, self.heading_rad,
@@ -249,22 +257,53 @@ class Command(_Msg, tag="command", frozen=True, kw_only=True):
         return not self.vehicles or vehicle in self.vehicles
 
 
+HistoryKind = Literal["measurement", "state", "estimate", "waypoints", "penalties", "events"]
+"""Streams an agent keeps a bounded history of (registry names; ``events`` = AgentEvent)."""
+
+HISTORY_PAGE_DEFAULT = 500
+"""Items per range-mode history reply unless the request asks for fewer or more."""
+
+HISTORY_PAGE_MAX = 2000
+"""Most items one range-mode history reply carries (ask again from ``next_seq``)."""
+
+
 class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
     """Query payload for ``vehicle/<vid>/history``: "send me what I lack".
 
+    Two modes:
+
+    * **team mode** (``seq_from`` is ``None``; ``kind`` must be
+      ``"measurement"``): ``have`` maps origin vehicle -> highest seq the
+      requester holds with no gap below it (``-1``: none); the replier sends
+      every measurement it holds (its own and its teammates') above that, in
+      :attr:`HistoryReply.measurements`, unpaginated. Teammates meeting again
+      use it.
+    * **range mode** (``seq_from`` set): the replier's *own* messages of
+      ``kind`` with ``seq_from <= seq <= seq_to`` (``seq_to`` ``None``: up to
+      the newest), ascending, at most ``limit`` of them, in
+      :attr:`HistoryReply.items`; ask again from ``next_seq`` for more. The
+      backend back-fills every stream with it.
+
     Attributes:
         requester: vehicle (or backend) asking.
-        have: origin vehicle -> highest seq the requester holds with no gap below
-            it (``-1``: none). The replier sends every measurement above that.
-            Keys are vehicle ids only.
-        as_of_tick: lockstep simulation: answer from the replier's store as it
+        kind: which stream (registry name; ``events`` = :class:`AgentEvent`).
+        have: team mode: origin vehicle -> highest gap-free seq held. Keys are
+            vehicle ids only.
+        seq_from: range mode: first seq wanted (>= 0).
+        seq_to: range mode: last seq wanted (inclusive); ``None``: the newest.
+        limit: range mode: most items in the reply (1..:data:`HISTORY_PAGE_MAX`).
+        as_of_tick: lockstep simulation: answer from the replier's history as it
             was at the end of this tick (so the reply does not depend on how far
             the replier has got in the current tick; determinism). ``None``: the
-            store as it is now (live flights, ``--speed``).
+            history as it is now (live flights, ``--speed``, the backend).
     """
 
     requester: str
+    kind: HistoryKind = "measurement"
     have: dict[str, int] = {}
+    seq_from: int | None = None
+    seq_to: int | None = None
+    limit: int = HISTORY_PAGE_DEFAULT
     as_of_tick: int | None = None
 
     def __post_init__(self) -> None:
@@ -274,13 +313,54 @@ class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
                 raise ValueError(f"history request: have[{vid!r}] = {seq} is below -1")
         if self.as_of_tick is not None and self.as_of_tick < -1:
             raise ValueError(f"history request: as_of_tick = {self.as_of_tick} is below -1")
+        if self.seq_from is None:
+            if self.kind != "measurement":
+                raise ValueError(f"history request: kind {self.kind!r} needs seq_from "
+                                 "(range mode); team mode (have) is for measurements only")
+            if self.seq_to is not None:
+                raise ValueError("history request: seq_to needs seq_from")
+        else:
+            if self.have:
+                raise ValueError("history request: give have (team mode) or seq_from "
+                                 "(range mode), not both")
+            if self.seq_from < 0:
+                raise ValueError(f"history request: seq_from = {self.seq_from} is below 0")
+            if self.seq_to is not None and self.seq_to < self.seq_from:
+                raise ValueError(f"history request: seq_to = {self.seq_to} is below "
+                                 f"seq_from = {self.seq_from}")
+        if not 1 <= self.limit <= HISTORY_PAGE_MAX:
+            raise ValueError(f"history request: limit = {self.limit} is not in "
+                             f"1..{HISTORY_PAGE_MAX}")
 
 
 class HistoryReply(_Msg, tag="history_reply", frozen=True, kw_only=True):
-    """Reply to a HistoryRequest: the measurements the requester lacks."""
+    """Reply to a :class:`HistoryRequest`.
+
+    Attributes:
+        responder: the vehicle answering.
+        kind: the stream asked for.
+        measurements: team mode: the measurements (any origin) above ``have``.
+        items: range mode: the responder's own messages of ``kind`` in the
+            range, ascending seq (each of the class of ``kind``).
+        next_seq: range mode: the reply stopped at ``limit``; ask again from
+            this seq. ``None``: nothing more in the range.
+        oldest_seq: range mode: oldest seq of ``kind`` still held (the history
+            is bounded: older ones are gone for good); ``None``: none held.
+    """
 
     responder: str
-    measurements: list[Measurement]
+    kind: HistoryKind = "measurement"
+    measurements: list[Measurement] = []
+    items: list[HistoryItem] = []
+    next_seq: int | None = None
+    oldest_seq: int | None = None
+
+    def __post_init__(self) -> None:
+        cls = HISTORY_CLASSES[self.kind]
+        for x in self.items:
+            if type(x) is not cls:
+                raise ValueError(f"history reply of kind {self.kind!r} holds a "
+                                 f"{type(x).__name__} (want {cls.__name__})")
 
 
 # --------------------------------------------------------------------- simulation keys
@@ -381,7 +461,7 @@ class AgentEvent(_Msg, tag="agent_event", frozen=True, kw_only=True):
 
     Attributes:
         vehicle: the agent's vehicle.
-        seq: per-vehicle event number (from 1).
+        seq: per-vehicle event number (from 0).
         t_s: mission time [s].
         kind: event kind (``design``, ``design_failed``, ``mpc_fallback``,
             ``teammate_lost``, ``command``, ``checkpoints``, ``history``, ...).
@@ -393,6 +473,16 @@ class AgentEvent(_Msg, tag="agent_event", frozen=True, kw_only=True):
     t_s: float
     kind: str
     detail: str = ""
+
+
+HistoryItem = Measurement | State | Estimate | Waypoints | Penalties | AgentEvent
+"""What a range-mode :class:`HistoryReply` carries (tagged by ``type``)."""
+
+HISTORY_CLASSES: dict[str, type[Any]] = {
+    "measurement": Measurement, "state": State, "estimate": Estimate, "waypoints": Waypoints,
+    "penalties": Penalties, "events": AgentEvent,
+}  # fmt: skip
+"""History kind (registry name) -> message class."""
 
 
 class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
