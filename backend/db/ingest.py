@@ -104,7 +104,9 @@ def sequence_gaps(
     table = _table(stream)
     where = (table.c.mission_id == mission_id, table.c.vehicle_id == vehicle_id)
     count, first, last = db.execute(
-        select(func.count(), func.min(table.c.seq), func.max(table.c.seq)).where(*where)
+        # count(seq): the backend's own event rows (no seq) are not the vehicle's stream
+        select(func.count(table.c.seq), func.min(table.c.seq), func.max(table.c.seq))
+        .where(*where)
     ).one()
     if not count:
         return SequenceSummary(0, None, None, ())
