@@ -53,6 +53,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agents.agent.bridge import BridgeRole, bridge_goal, bridge_role
 from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
 from agents.control.fixed_wing import FixedWing
 from agents.control.mpc import MpcCommand, MpcController, MpcSettings, VehicleView
@@ -129,6 +130,9 @@ class CascadeSettings:
         teammate_timeout_s: a teammate not heard for this long is left out.
         domain_lb_m, domain_ub_m: the work domain [m].
         home_gain_1_s: proportional gain of the return-home velocity [1/s].
+        bridge: the relay task of a ``role: "bridge"`` vehicle (sec. 4.6.2,
+            agents/agent/bridge.py): its MPC goal is the bridge goal point;
+            no designs, no patrol. None: a sensor vehicle.
     """
 
     vehicle_id: str
@@ -154,6 +158,7 @@ class CascadeSettings:
     domain_lb_m: tuple[float, float, float] = (-500.0, -500.0, 0.0)
     domain_ub_m: tuple[float, float, float] = (500.0, 500.0, 250.0)
     home_gain_1_s: float = 0.5
+    bridge: BridgeRole | None = None
 
     def __post_init__(self) -> None:
         if self.vehicle_id not in self.team:
@@ -216,10 +221,13 @@ def settings_from_scenario(scenario: Any, vehicle_id: str, *,
         CheckpointSpec(id=c.id, position=tuple(float(x) for x in c.position),  # type: ignore[arg-type]
                        penalty=float(c.penalty), priority=float(c.priority))
         for c in scenario.checkpoints])
+    bridge = bridge_role(scenario, vehicle_id)
     return CascadeSettings(
-        vehicle_id=vehicle_id, team=team, dt_s=float(scenario.mpc.dt),
-        dt_m_s=float(scenario.sensor.dt_m), waypoints=bool(scenario.objectives.waypoints),
-        checkpoints=bool(scenario.objectives.checkpoints) and bool(scenario.checkpoints),
+        vehicle_id=vehicle_id, team=team, dt_s=float(scenario.mpc.dt), bridge=bridge,
+        dt_m_s=float(scenario.sensor.dt_m),
+        waypoints=bool(scenario.objectives.waypoints) and bridge is None,
+        checkpoints=(bool(scenario.objectives.checkpoints) and bool(scenario.checkpoints)
+                     and bridge is None),
         design_mode=scenario.design.mode, theta_init=tuple(float(x) for x in theta0),
         consts=consts, sensor=SensorModel(snr=scenario.sensor.snr), mpc=mpc, design=design,
         checkpoint_set=cps, comm_range_m=float(scenario.comm.range),
@@ -868,6 +876,8 @@ class Cascade:
     def _control(self, now_s: float, x: FloatArray) -> MpcCommand:
         st = self.settings
         wp = self.current_waypoint(now_s) if st.waypoints else None
+        if st.bridge is not None:  # relay: hold the bridge goal point (sec. 4.6.2)
+            wp = bridge_goal(st.bridge, now_s, self._teammates)
         own = VehicleView(self.vehicle_id, self.model, x, wp)
         cps = None
         if st.checkpoints and self._cp_ids:

@@ -87,6 +87,12 @@ class Sensor(_Strict):
 
 
 Plant = Literal["rotorpy", "point_mass", "fixed_wing"]
+Role = Literal["sensor", "bridge"]
+"""A vehicle's task: ``sensor`` (default) follows its designed waypoints and
+patrols checkpoints; ``bridge`` relays: it holds the midpoint between the two
+vehicles named in ``connect`` (its neighbours in a communication chain, thesis
+sec. 4.6.2; agents/agent/bridge.py), designs no waypoints and patrols nothing."""
+VehicleId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")]
 
 
 class Quadrotor(_Strict):
@@ -96,6 +102,8 @@ class Quadrotor(_Strict):
     v_max: PositiveFloat = 8.0
     u_max: PositiveFloat = 3.0
     plant: Plant | None = None
+    role: Role = "sensor"
+    connect: tuple[VehicleId, VehicleId] | None = None
 
 
 class FixedWing(_Strict):
@@ -111,6 +119,8 @@ class FixedWing(_Strict):
     uz_max: PositiveFloat = 0.16
     uomega_max: PositiveFloat = 0.3
     plant: Plant | None = None
+    role: Role = "sensor"
+    connect: tuple[VehicleId, VehicleId] | None = None
 
 
 Vehicle = Annotated[Quadrotor | FixedWing, Field(discriminator="kind")]
@@ -189,6 +199,26 @@ class Scenario(_Strict):
         for i, v in enumerate(self.vehicles):
             if not self.domain.contains(v.start):
                 raise ValueError(f"vehicles.{i}.start: {list(v.start)} is outside the domain")
+        ids = [v.id for v in self.vehicles]
+        for i, v in enumerate(self.vehicles):
+            if v.role == "sensor":
+                if v.connect is not None:
+                    raise ValueError(f"vehicles.{i}.connect: only a vehicle with role "
+                                     "'bridge' connects others")
+                continue
+            if v.kind != "quadrotor":
+                raise ValueError(f"vehicles.{i}.role: a bridge must be a quadrotor (it holds "
+                                 f"a position), not a {v.kind}")
+            if v.connect is None:
+                raise ValueError(f"vehicles.{i}.connect: a bridge needs the two vehicle ids "
+                                 "it keeps connected")
+            for j, other in enumerate(v.connect):
+                if other not in ids:
+                    raise ValueError(f"vehicles.{i}.connect.{j}: unknown vehicle {other!r}")
+                if other == v.id:
+                    raise ValueError(f"vehicles.{i}.connect.{j}: a bridge cannot connect itself")
+            if v.connect[0] == v.connect[1]:
+                raise ValueError(f"vehicles.{i}.connect: needs two different vehicles")
         for i, c in enumerate(self.checkpoints):
             if not self.domain.contains(c.position):
                 raise ValueError(
