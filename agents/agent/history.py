@@ -31,11 +31,21 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, get_args
 
-from agents.protocol.messages import HISTORY_PAGE_MAX, HistoryItem, HistoryKind
+from agents.protocol.messages import (
+    HISTORY_PAGE_MAX,
+    HistoryItem,
+    HistoryKind,
+    HistoryReply,
+    HistoryRequest,
+    Measurement,
+)
+
+TeamMeasurements = Callable[[dict[str, int], "int | None"], list[Measurement]]
+"""``(have, as_of_tick) -> measurements above have`` (the agent's measurement store)."""
 
 KINDS: tuple[str, ...] = get_args(HistoryKind)
 """Every stream an agent keeps a history of (registry names)."""
@@ -151,6 +161,24 @@ class AgentHistory:
         with self._lock:
             return ring.page(seq_from, seq_to, limit=max(1, min(limit, HISTORY_PAGE_MAX)),
                              as_of_tick=as_of_tick)
+
+    def answer(self, req: HistoryRequest, *, responder: str,
+               team: TeamMeasurements | None = None) -> HistoryReply:
+        """The reply to a history query (what the agent's queryable returns).
+
+        Args:
+            req: the request; range mode is answered from this history.
+            responder: the own vehicle id.
+            team: answers team mode (the measurement store); ``None``: team
+                mode gets an empty reply.
+        """
+        if req.seq_from is None:
+            ms = team(dict(req.have), req.as_of_tick) if team is not None else []
+            return HistoryReply(responder=responder, measurements=ms)
+        page = self.page(req.kind, req.seq_from, req.seq_to, limit=req.limit,
+                         as_of_tick=req.as_of_tick)
+        return HistoryReply(responder=responder, kind=req.kind, items=page.items,
+                            next_seq=page.next_seq, oldest_seq=page.oldest_seq)
 
     def newest(self, kind: str) -> int | None:
         """Newest seq held of ``kind`` (``None``: none)."""

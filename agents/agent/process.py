@@ -284,13 +284,8 @@ class AgentProcess:
             return set(self._vanished)
 
     def _on_history(self, req: HistoryRequest) -> HistoryReply:
-        if req.seq_from is None:  # team mode: every origin's measurements above ``have``
-            return HistoryReply(responder=self.vid, measurements=self.cascade.missing_for(
-                dict(req.have), as_of_step=req.as_of_tick))
-        page = self.history.page(req.kind, req.seq_from, req.seq_to, limit=req.limit,
-                                 as_of_tick=req.as_of_tick)
-        return HistoryReply(responder=self.vid, kind=req.kind, items=page.items,
-                            next_seq=page.next_seq, oldest_seq=page.oldest_seq)
+        return self.history.answer(req, responder=self.vid, team=lambda have, tick: (
+            self.cascade.missing_for(have, as_of_step=tick)))
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; e.g. from a SIGTERM handler)."""

@@ -32,6 +32,9 @@ def _examples() -> list[msgspec.Struct]:
         m.HistoryRequest(requester="uav1", have={"uav0": 2, "uav1": 10}),
         m.HistoryRequest(requester="uav1", have={"uav0": -1}, as_of_tick=41),
         m.HistoryReply(responder="uav0", measurements=[meas]),
+        m.HistoryRequest(requester="backend", kind="state", seq_from=5, seq_to=9, limit=3),
+        m.HistoryReply(responder="uav0", kind="measurement", items=[meas], next_seq=4,
+                       oldest_seq=0),
         m.VelocityCommand(vehicle="fw0", seq=4, t_s=4.0, vel_enu_m_s=(0.0, 0.0, 1.0),
                           yaw_rate_rad_s=0.1, speed_m_s=18.0),  # fmt: skip
         m.Odometry(vehicle="uav0", seq=4, t_s=4.0, pos_enu_m=(1, 2, 3), vel_enu_m_s=(0, 0, 0)),
@@ -164,6 +167,37 @@ def test_history_request_names_the_tick_in_its_own_field() -> None:
                       "have": {"b": 3, "@tick": 9}})
     with pytest.raises(m.ProtocolError, match="schema version 1 .* not supported"):
         m.decode(old, m.HistoryRequest)
+
+
+def test_history_requests_by_kind_and_range_are_checked() -> None:
+    """v3: range mode (kind, seq_from..seq_to, limit); replies hold items of that kind."""
+    req = m.decode(m.encode(m.HistoryRequest(requester="backend", kind="events", seq_from=3)),
+                   m.HistoryRequest)
+    assert (req.kind, req.seq_from, req.seq_to, req.limit) == ("events", 3, None,
+                                                               m.HISTORY_PAGE_DEFAULT)
+    for kwargs, match in [({"kind": "state"}, "needs seq_from"),
+                          ({"seq_from": -1}, "below 0"),
+                          ({"seq_from": 4, "seq_to": 3}, "seq_to = 3 is below"),
+                          ({"seq_from": 0, "have": {"b": 1}}, "not both"),
+                          ({"seq_from": 0, "limit": m.HISTORY_PAGE_MAX + 1}, "limit"),
+                          ({"seq_to": 3}, "seq_to needs seq_from")]:
+        with pytest.raises(ValueError, match=match):
+            m.HistoryRequest(requester="backend", **kwargs)  # type: ignore[arg-type]
+    st = m.State(vehicle="uav0", seq=1, t_s=1.0, kind="quadrotor", pos_enu_m=(0, 0, 1),
+                 vel_enu_m_s=(0, 0, 0))
+    with pytest.raises(ValueError, match="holds a State"):
+        m.HistoryReply(responder="uav0", kind="estimate", items=[st])
+    rep = m.decode(m.encode(m.HistoryReply(responder="uav0", kind="state", items=[st])),
+                   m.HistoryReply)
+    assert rep.items == [st] and isinstance(rep.items[0], m.State)
+
+
+def test_state_carries_the_applied_checkpoint_version() -> None:
+    st = m.State(vehicle="uav0", seq=1, t_s=1.0, kind="quadrotor", pos_enu_m=(0, 0, 1),
+                 vel_enu_m_s=(0, 0, 0), checkpoint_version=4)
+    assert m.decode(m.encode(st), m.State).checkpoint_version == 4
+    assert m.State(vehicle="uav0", seq=1, t_s=1.0, kind="quadrotor", pos_enu_m=(0, 0, 1),
+                   vel_enu_m_s=(0, 0, 0)).checkpoint_version == 0
 
 
 def test_agent_messages_keep_their_old_import_path() -> None:
