@@ -1,0 +1,54 @@
+"""Communication bridge end to end (thesis sec. 4.6.2): real world and agent processes
+over Zenoh on loopback, point-mass plant. Two sensors patrol checkpoints 170 m apart
+with a 100 m radio; a third quadrotor between them keeps them linked only with the
+bridge role."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from agents.agent.bridge import connected_fraction
+from agents.protocol.scenario import Scenario, parse_scenario
+from skyplume.simulate.runner import SimulateOptions, run_simulation
+
+pytestmark = pytest.mark.slow
+
+RANGE_M = 100.0
+
+
+def scenario(*, bridge: bool) -> Scenario:
+    relay: dict[str, Any] = {"id": "r", "kind": "quadrotor", "start": [0, 5, 10]}
+    if bridge:
+        relay.update(role="bridge", connect=["a", "b"])
+    return parse_scenario({
+        "name": "bridge-e2e", "domain": {"x": [-200, 200], "y": [-200, 200], "z": [0, 50]},
+        "duration": 30, "seed": 7,
+        "puff_truth": {"Q": 1000, "Kx": 12, "x0": 2, "y0": 5, "z0": 0, "t0": -100},
+        "initial_estimate": {"Q": 700, "Kx": 20, "x0": 40, "y0": 25, "z0": 1e-12, "t0": -70},
+        "vehicles": [{"id": "a", "kind": "quadrotor", "start": [-20, 0, 10]},
+                     {"id": "b", "kind": "quadrotor", "start": [20, 0, 10]}, relay],
+        "checkpoints": [{"id": "w", "position": [-85, 0, 10], "penalty": 50},
+                        {"id": "e", "position": [85, 0, 10], "penalty": 50}],
+        "objectives": {"waypoints": False, "checkpoints": True},
+        "mpc": {"horizon": 6, "time_limit": 0.2}, "comm": {"range": RANGE_M},
+        "plant": "point_mass"})
+
+
+def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(tmp_path: Path) -> None:
+    docs = {b: run_simulation(scenario(bridge=b), SimulateOptions(
+        timeout_s=300, log_dir=tmp_path / f"logs_{b}")) for b in (True, False)}
+    linked = {b: connected_fraction(d["trajectories"], RANGE_M, pair=("a", "b"))
+              for b, d in docs.items()}
+    with_role = docs[True]
+    # the sensors still do their job: both checkpoints visited, nobody collides
+    assert {c for _t, _v, c in with_role["visits"]} == {"w", "e"}
+    assert with_role["collisions"] == 0
+    assert {v for _t, v, _c in with_role["visits"]} <= {"a", "b"}  # the relay patrols nothing
+    # a-r-b is a chain the whole mission; without the role the third vehicle patrols too
+    assert linked[True] == 1.0
+    assert linked[False] < 0.6
+    end = {v: tr[-1] for v, tr in with_role["trajectories"].items()}
+    assert abs(end["r"][1]) < 15.0  # holding the midpoint between the sensors (x = 0)
