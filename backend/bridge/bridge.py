@@ -19,16 +19,24 @@ external router). For every mission that flies it *attaches* a
 * publishers for the versioned checkpoint set and for commands. The current
   set is re-sent every ``retransmit_s`` until every live vehicle acknowledged
   it; a vehicle acknowledges with the ``checkpoint_version`` of its
-  :class:`~agents.protocol.messages.Penalties` (or, with an empty set, the
-  ``checkpoints`` event it publishes on adopting a set).
+  :class:`~agents.protocol.messages.State` (the set it applies; one typed
+  field, in every state message), recorded per vehicle
+  (``vehicles.acked_checkpoint_version``, :meth:`ZenohBridge.acknowledged`).
 
 The Zenoh mission id of a service mission is its database id as text.
 
-Back-fill (:meth:`ZenohBridge.backfill`): the bridge asks each live agent's
-``history`` queryable for the measurements above the highest contiguous
-sequence number stored per vehicle. The agents' history holds measurements
-only; telemetry, estimates and the other streams missed while the service was
-down stay visible gaps (``/vehicles/{vid}/sequence``).
+Back-fill (:meth:`ZenohBridge.backfill`): every agent keeps a bounded history
+of what it published (:mod:`agents.agent.history`: states, measurements,
+estimates, waypoint designs, penalties, events). For each live vehicle and
+each of those streams the bridge works out what the database lacks (the holes
+between stored sequence numbers, the head before the first and, after a
+restart or a vehicle's return, everything after the last) and asks the
+vehicle's ``history`` queryable for those ranges (range mode, paginated);
+measurements of vehicles that are not live are asked from their teammates
+(team mode: a teammate holds every measurement it heard). Everything is stored
+de-duplicated by (vehicle, seq). What the agent's history no longer holds
+(older than its capacity) stays a visible gap, counted in the ``backfill``
+event's ``unavailable``.
 
 Threads: Zenoh callbacks only decode, enqueue and publish to the hub; queries
 (back-fill) run on the bridge's worker thread, never inside a callback.
@@ -38,7 +46,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import re
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -53,6 +60,8 @@ from sqlalchemy.orm import Session, sessionmaker
 from agents.agent.mission import serve_mission
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
+    HISTORY_PAGE_DEFAULT,
+    HISTORY_PAGE_MAX,
     AgentEvent,
     AgentReport,
     CheckpointSet,
@@ -95,7 +104,15 @@ INGESTED: dict[str, type[Any]] = {
     "state": State, "measurement": Measurement, "estimate": Estimate, "waypoints": Waypoints,
     "penalties": Penalties, "events": AgentEvent,
 }  # fmt: skip
-_CHECKPOINTS_EVENT = re.compile(r"^version (\d+)\b")
+
+#: Streams back-filled from the agents' history: history kind (registry name) -> table.
+BACKFILLED: dict[str, str] = {
+    "measurement": "measurements", "state": "telemetry", "estimate": "estimates",
+    "waypoints": "designs", "penalties": "penalties", "events": "events",
+}  # fmt: skip
+
+#: An inclusive range of sequence numbers; ``None`` as the end: up to the newest.
+SeqRange = tuple[int, int | None]
 
 
 def zenoh_mission_id(mission_id: int) -> str:
@@ -116,6 +133,7 @@ class BridgeConfig:
         flush_s: longest wait before a row is written [s].
         retransmit_s: period of re-sending an unacknowledged checkpoint set [s].
         history_timeout_s: timeout of one back-fill query [s].
+        history_page: items asked per back-fill query (range mode).
     """
 
     mode: str = "router"
@@ -126,6 +144,12 @@ class BridgeConfig:
     flush_s: float = 0.05
     retransmit_s: float = 1.0
     history_timeout_s: float = 3.0
+    history_page: int = HISTORY_PAGE_DEFAULT
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.history_page <= HISTORY_PAGE_MAX:
+            raise ValueError(f"history_page must be in 1..{HISTORY_PAGE_MAX}, "
+                             f"got {self.history_page}")
 
     @classmethod
     def from_settings(cls, settings: Settings) -> BridgeConfig:
@@ -366,12 +390,7 @@ class ZenohBridge:
                 if msg.t_s > link.t_s:
                     link.t_s = msg.t_s
                 writer.note_vehicle(mid, vid, mode=msg.mode, last_seen=utcnow())
-            elif name == "penalties":
                 self._ack(link, vid, msg.checkpoint_version)
-            elif name == "events" and msg.kind == "checkpoints":
-                m = _CHECKPOINTS_EVENT.match(msg.detail)
-                if m:
-                    self._ack(link, vid, int(m.group(1)))
             if hub.has_subscribers(mid):
                 hub.publish(mid, "event" if name == "events" else name, live_item(msg))
 
@@ -383,6 +402,14 @@ class ZenohBridge:
                 self.hub.publish(link.mission_id, name, live_item(msg))
 
         return cb
+
+    def acknowledged(self, mission_id: int) -> dict[str, int | None]:
+        """Vehicle -> highest checkpoint-set version it acknowledged (``None``: none yet)."""
+        link = self._links.get(mission_id)
+        if link is None:
+            return {}
+        with link.lock:
+            return {v: link.acked.get(v) for v in sorted(link.vehicles)}
 
     def _ack(self, link: MissionLink, vid: str, version: int) -> None:
         if version <= 0:
@@ -544,61 +571,161 @@ class ZenohBridge:
                     out[vid] = s.gaps[0][0] - 1 if s.gaps else int(s.last or 0)
         return out
 
-    def has_gaps(self, mission_id: int, stream: str = "measurements") -> bool:
-        """Some vehicle's stored sequence numbers of ``stream`` have a hole."""
+    def has_gaps(self, mission_id: int, stream: str | None = None) -> bool:
+        """Some vehicle's stored sequence numbers of ``stream`` (default: any
+        back-filled stream) have a hole, or do not start at 0."""
         link = self._links.get(mission_id)
         if link is None:
             return False
+        streams = [stream] if stream is not None else list(BACKFILLED.values())
         with self._factory() as db:
             for vid in sorted(link.vehicles):
-                s = sequence_gaps(db, stream, mission_id, vid)
-                if s.gaps or (s.first is not None and s.first > 0):
-                    return True
+                for table in streams:
+                    s = sequence_gaps(db, table, mission_id, vid)
+                    if s.gaps or (s.first is not None and s.first > 0):
+                        return True
         return False
 
-    def backfill(self, mission_id: int, *, only_if_gaps: bool = False) -> int:
-        """Fetch the measurements the database lacks from the live agents' history.
+    def missing_ranges(self, mission_id: int, vehicle_id: str, stream: str, *,
+                       tail: bool) -> list[SeqRange]:
+        """Sequence ranges of ``stream`` (a table name) the database lacks for a vehicle.
+
+        Args:
+            tail: include everything after the last stored seq (``(last + 1, None)``;
+                after a restart, when the agent has published what we never heard).
+        """
+        with self._factory() as db:
+            s = sequence_gaps(db, stream, mission_id, vehicle_id)
+        if s.first is None or s.last is None:
+            return [(0, None)] if tail else []
+        out: list[SeqRange] = []
+        if s.first > 0:
+            out.append((0, s.first - 1))
+        out.extend(s.gaps)
+        if tail:
+            out.append((s.last + 1, None))
+        return out
+
+    def backfill(self, mission_id: int, *, only_if_gaps: bool = False,
+                 tail: bool | None = None) -> int:
+        """Fetch what the database lacks, for every stream, from the agents' history.
 
         Args:
             mission_id: the mission.
-            only_if_gaps: skip the queries when no stored sequence has a hole
-                (the periodic check; after a restart the hole appears with the
-                first new measurement).
+            only_if_gaps: only fill holes (the periodic check): no query at all
+                when no stored sequence has one.
+            tail: also ask for everything after the last stored seq; default
+                ``not only_if_gaps`` (a restart, a vehicle back).
 
         Returns:
-            The number of measurements stored by the back-fill.
+            The number of rows stored by the back-fill (all streams).
         """
         link = self._links.get(mission_id)
         if link is None:
             return 0
         self.writer.flush()
-        if only_if_gaps and not self.has_gaps(mission_id):
-            return 0
-        have = self.contiguous(mission_id)
+        if tail is None:
+            tail = not only_if_gaps
         with link.lock:
-            live = sorted(v for v, up in link.alive.items() if up)
-        stored = 0
+            live = sorted(v for v, up in link.alive.items() if up and v in link.vehicles)
+        plan = {(vid, kind): self.missing_ranges(mission_id, vid, table, tail=tail)
+                for vid in live for kind, table in BACKFILLED.items()}
+        lost = sorted(link.vehicles - set(live))
+        lost_meas = {vid: self.missing_ranges(mission_id, vid, "measurements", tail=tail)
+                     for vid in lost}
+        if not any(plan.values()) and not any(lost_meas.values()):
+            return 0
+        stored: dict[str, int] = {}
+        unavailable: dict[str, int] = {}
         asked: list[str] = []
+        for vid in live:
+            answered = False
+            for kind, table in BACKFILLED.items():
+                for seq_from, seq_to in plan[(vid, kind)]:
+                    try:
+                        n, gone = self._fetch_range(link, vid, kind, seq_from, seq_to)
+                    except (TimeoutError, ProtocolError) as exc:
+                        log.info("mission %s: %s history of %s unavailable: %s", mission_id,
+                                 kind, vid, exc)
+                        continue
+                    answered = True
+                    stored[table] = stored.get(table, 0) + n
+                    if gone:
+                        unavailable[table] = unavailable.get(table, 0) + gone
+            if answered:
+                asked.append(vid)
+        if any(lost_meas.values()):
+            n = self._fetch_lost_measurements(link, live, lost)
+            if n:
+                stored["measurements"] = stored.get("measurements", 0) + n
+        total = sum(stored.values())
+        if total or unavailable:
+            by = ", ".join(f"{n} {t}" for t, n in sorted(stored.items()) if n) or "nothing"
+            msg = f"back-filled {by} from {', '.join(asked) or 'teammates'}"
+            if unavailable:
+                msg += "; no longer held: " + ", ".join(
+                    f"{n} {t}" for t, n in sorted(unavailable.items()))
+            self._event(link, EventKind.backfill, msg,
+                        data={"stored": total, "by_stream": stored, "from": asked,
+                              "unavailable": unavailable})
+        return total
+
+    def _fetch_range(self, link: MissionLink, vid: str, kind: str, seq_from: int,
+                     seq_to: int | None) -> tuple[int, int]:
+        """Ask ``vid`` for its ``kind`` messages in the range, page by page; store them.
+
+        Returns:
+            (rows stored, seqs of the range the agent no longer holds).
+        """
+        table = BACKFILLED[kind]
+        stored = gone = 0
+        seq: int | None = seq_from
+        while seq is not None:
+            rep = request(self.session, link.keys.history(vid),
+                          HistoryRequest(requester="backend", kind=kind,  # type: ignore[arg-type]
+                                         seq_from=seq, seq_to=seq_to,
+                                         limit=self.config.history_page),
+                          HistoryReply, timeout_s=self.config.history_timeout_s)
+            oldest = rep.oldest_seq
+            if oldest is not None and oldest > seq:  # evicted from the bounded history
+                end = oldest - 1 if seq_to is None else min(seq_to, oldest - 1)
+                gone += end - seq + 1
+            items = [m for m in rep.items if m.vehicle == vid]
+            if items:
+                rows = [row_of(kind, m) | {"mission_id": link.mission_id} for m in items]
+                with self._factory() as db:
+                    stored += insert_batch(db, table, rows)
+                    db.commit()
+                versions = [m.checkpoint_version for m in items if isinstance(m, State)]
+                if versions:
+                    self._ack(link, vid, max(versions))
+            nxt = rep.next_seq
+            seq = nxt if nxt is not None and nxt > seq else None
+        return stored, gone
+
+    def _fetch_lost_measurements(self, link: MissionLink, live: list[str],
+                                 lost: list[str]) -> int:
+        """Measurements of vehicles that are not live, from their live teammates (team mode)."""
+        have = self.contiguous(link.mission_id)
+        with self._factory() as db:  # live vehicles are back-filled by range: skip theirs
+            for vid in live:
+                last = sequence_gaps(db, "measurements", link.mission_id, vid).last
+                have[vid] = -1 if last is None else last
+        stored = 0
         for vid in live:
             try:
                 rep = request(self.session, link.keys.history(vid),
                               HistoryRequest(requester="backend", have=have), HistoryReply,
                               timeout_s=self.config.history_timeout_s)
             except (TimeoutError, ProtocolError) as exc:
-                log.info("mission %s: history of %s unavailable: %s", mission_id, vid, exc)
+                log.info("mission %s: history of %s unavailable: %s", link.mission_id, vid, exc)
                 continue
-            asked.append(vid)
-            rows = [measurement_row(m) | {"mission_id": mission_id}
-                    for m in rep.measurements if m.vehicle in link.vehicles]
+            rows = [measurement_row(m) | {"mission_id": link.mission_id}
+                    for m in rep.measurements if m.vehicle in lost]
             if rows:
                 with self._factory() as db:
-                    n = insert_batch(db, "measurements", rows)
+                    stored += insert_batch(db, "measurements", rows)
                     db.commit()
-                stored += n
-        if stored:
-            self._event(link, EventKind.backfill,
-                        f"{stored} measurements back-filled from {', '.join(asked)}",
-                        data={"stored": stored, "from": asked})
         return stored
 
     def backfill_later(self, mission_id: int, delay_s: float = 0.0, *,

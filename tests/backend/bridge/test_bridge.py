@@ -14,6 +14,7 @@ import pytest
 import zenoh
 from sqlalchemy import Engine, select
 
+from agents.agent.history import AgentHistory
 from agents.agent.mission import fetch_mission
 from agents.protocol.keys import MissionKeys
 from agents.protocol.messages import (
@@ -111,9 +112,10 @@ def connected(bridge: ZenohBridge, mission_id: int, agent: zenoh.Session, vid: s
     return token
 
 
-def state(vid: str, seq: int) -> State:
+def state(vid: str, seq: int, *, checkpoint_version: int = 0) -> State:
     return State(vehicle=vid, seq=seq, t_s=float(seq), kind="quadrotor",
-                 pos_enu_m=(1.0, 2.0, 3.0 + seq), vel_enu_m_s=(0.5, 0.0, 0.0), mode="flying")
+                 pos_enu_m=(1.0, 2.0, 3.0 + seq), vel_enu_m_s=(0.5, 0.0, 0.0), mode="flying",
+                 checkpoint_version=checkpoint_version)
 
 
 def meas(vid: str, seq: int) -> Measurement:
@@ -189,8 +191,15 @@ def test_checkpoint_sets_are_resent_until_acknowledged_and_commands_arrive(
     wait_until(lambda: len(got) >= 3)  # first send + retransmissions while unacknowledged
     assert {m.version for m in got} == {2}
     assert got[0].checkpoints[0].priority == 4.0
+    # penalties and events do not acknowledge: the State's checkpoint_version does
     publisher(agent, k, "penalties", "uav0").put(
         Penalties(vehicle="uav0", seq=0, t_s=1.0, checkpoint_version=2, penalties={"cp0": 0.0}))
+    publisher(agent, k, "events", "uav0").put(
+        AgentEvent(vehicle="uav0", seq=0, t_s=1.0, kind="checkpoints", detail="version 2, 1"))
+    wait_until(lambda: count(engine, "penalties", mission_id, "uav0") == 1
+               and count(engine, "events", mission_id, "uav0") == 1)
+    assert bridge.acknowledged(mission_id) == {"uav0": None, "uav1": None}
+    publisher(agent, k, "state", "uav0").put(state("uav0", 0, checkpoint_version=2))
 
     def acked() -> bool:
         with make_session_factory(engine)() as db:
@@ -198,6 +207,7 @@ def test_checkpoint_sets_are_resent_until_acknowledged_and_commands_arrive(
             return v.acked_checkpoint_version == 2
 
     wait_until(acked)
+    assert bridge.acknowledged(mission_id) == {"uav0": 2, "uav1": None}
     time.sleep(0.5)
     n = len(got)
     time.sleep(0.6)
@@ -237,30 +247,95 @@ def test_a_vanished_token_is_a_lost_vehicle_and_its_return_an_event(
     assert kinds().count(("vehicle_lost", "uav1")) == 1
 
 
-def test_backfill_fills_the_holes_from_the_agents_history(
+def test_backfill_fills_the_holes_of_every_stream_from_the_agents_history(
         engine: Engine, bridge: ZenohBridge, mission_id: int, agent: zenoh.Session) -> None:
+    """uav0 is live and answers from its real bounded history (range mode, paginated);
+    uav1 never showed up: its measurements come from uav0's store (team mode)."""
     k = keys_of(mission_id)
-    held = [meas("uav0", s) for s in range(6)] + [meas("uav1", s) for s in range(3)]
+    history = AgentHistory({"state": 40})  # the first 10 of 50 states are evicted
+    own: dict[str, list[Any]] = {
+           "state": [state("uav0", s, checkpoint_version=1) for s in range(50)],
+           "measurement": [meas("uav0", s) for s in range(6)],
+           "estimate": [Estimate(vehicle="uav0", seq=s, t_s=2.0 * s, theta=(900.0, 10.0, 1.0,
+                                 2.0, 0.0, -90.0)) for s in range(6)],
+           "waypoints": [Waypoints(vehicle="uav0", seq=s, t_s=6.0 * s,
+                                   points=[(1.0, 2.0, 10.0, 6.0 * s)]) for s in range(3)],
+           "penalties": [Penalties(vehicle="uav0", seq=s, t_s=float(s), checkpoint_version=1,
+                                   penalties={"cp0": float(s)}) for s in range(50)],
+           "events": [AgentEvent(vehicle="uav0", seq=s, t_s=float(s), kind="design")
+                      for s in range(4)]}
+    for kind, msgs in own.items():
+        for m in msgs:
+            history.record(kind, m, tick=int(m.t_s))
+    store: list[Measurement] = own["measurement"] + [meas("uav1", s) for s in range(3)]
     asked: list[HistoryRequest] = []
 
-    def history(req: HistoryRequest) -> HistoryReply:
+    def answer(req: HistoryRequest) -> HistoryReply:
         asked.append(req)
-        return HistoryReply(responder="uav0", measurements=[
-            m for m in held if m.seq > req.have.get(m.vehicle, -1)])
+        return history.answer(req, responder="uav0", team=lambda have, _t: [
+            m for m in store if m.seq > have.get(m.vehicle, -1)])
 
-    _queryable = serve(agent, k.history("uav0"), HistoryRequest, history)
+    _queryable = serve(agent, k.history("uav0"), HistoryRequest, answer)
     _token = connected(bridge, mission_id, agent, "uav0")
-    pub = publisher(agent, k, "measurement", "uav0")
-    for s in (0, 1, 4):  # the bridge "missed" 2, 3 and 5
-        pub.put(held[s])
-    wait_until(lambda: count(engine, "measurements", mission_id, "uav0") == 3)
-    assert bridge.has_gaps(mission_id)
-    stored = bridge.backfill(mission_id)
-    assert stored == 3 + 3  # uav0's 2, 3, 5 and uav1's 0..2
-    assert asked[-1].have == {"uav0": 1, "uav1": -1}
+    pubs = {n: publisher(agent, k, n, "uav0") for n in own}
+    heard = {"measurement": (0, 1, 4), "state": (12, 13, 30, 49), "estimate": (0, 5),
+             "waypoints": (1,), "penalties": (49,), "events": (0,)}  # the bridge missed the rest
+    for kind, seqs in heard.items():
+        for s in seqs:
+            pubs[kind].put(own[kind][s])
+    wait_until(lambda: count(engine, "telemetry", mission_id, "uav0") == 4
+               and count(engine, "events", mission_id, "uav0") == 1)
+    assert bridge.has_gaps(mission_id) and bridge.has_gaps(mission_id, "designs")
+    stored = bridge.backfill(mission_id, tail=True)
+    # every stream of uav0 from 0 (state: from 10, the oldest held) to the newest, uav1's 3
+    assert stored == (6 - 3) + (40 - 4) + (6 - 2) + (3 - 1) + (50 - 1) + (4 - 1) + 3
+    assert {r.kind for r in asked} == set(own)
+    assert [r.have for r in asked if r.seq_from is None] == [{"uav0": 5, "uav1": -1}]
     with make_session_factory(engine)() as db:
-        for vid, n in (("uav0", 6), ("uav1", 3)):
-            summary = sequence_gaps(db, "measurements", mission_id, vid)
-            assert (summary.count, summary.gaps) == (n, ()), vid
-    assert not bridge.has_gaps(mission_id)
-    assert bridge.backfill(mission_id, only_if_gaps=True) == 0
+        for table, n, first in (("measurements", 6, 0), ("telemetry", 40, 10),
+                                ("estimates", 6, 0), ("designs", 3, 0), ("penalties", 50, 0),
+                                ("events", 4, 0)):
+            summary = sequence_gaps(db, table, mission_id, "uav0")
+            assert (summary.count, summary.first, summary.gaps) == (n, first, ()), table
+        summary = sequence_gaps(db, "measurements", mission_id, "uav1")
+        assert (summary.count, summary.gaps) == (3, ())
+        ev = db.scalars(select(Event).where(Event.mission_id == mission_id,
+                                            Event.kind == "backfill")).one()
+        assert ev.data is not None and ev.data["unavailable"] == {"telemetry": 10}
+        assert ev.data["by_stream"]["telemetry"] == 36
+    assert bridge.acknowledged(mission_id)["uav0"] == 1  # read from the back-filled states
+    # the states 0..9 are gone for good: only they remain a (visible) gap
+    assert bridge.missing_ranges(mission_id, "uav0", "telemetry", tail=False) == [(0, 9)]
+    for table in ("measurements", "estimates", "designs", "penalties", "events"):
+        assert bridge.missing_ranges(mission_id, "uav0", table, tail=False) == [], table
+    n_asked = len(asked)
+    assert bridge.backfill(mission_id, only_if_gaps=True) == 0  # asks for 0..9 again only
+    assert [(r.kind, r.seq_from, r.seq_to) for r in asked[n_asked:]] == [("state", 0, 9)]
+
+
+def test_backfill_pages_through_a_long_range(
+        engine: Engine, bridge: ZenohBridge, mission_id: int, agent: zenoh.Session) -> None:
+    k = keys_of(mission_id)
+    history = AgentHistory()
+    for s in range(30):
+        history.record("state", state("uav0", s), tick=s)
+    asked: list[HistoryRequest] = []
+
+    def answer(req: HistoryRequest) -> HistoryReply:
+        asked.append(req)
+        return history.answer(req, responder="uav0")
+
+    _queryable = serve(agent, k.history("uav0"), HistoryRequest, answer)
+    _token = connected(bridge, mission_id, agent, "uav0")
+    small = ZenohBridge(bridge._factory, BridgeConfig(  # noqa: SLF001 - same database
+        mode="client", listen=(), connect=(bridge.agent_endpoint,), history_page=7))
+    small.start()
+    try:
+        small.attach(mission_id, parse_scenario(DOC), alive={"uav0": True})
+        assert small.backfill(mission_id) == 30
+    finally:
+        small.close()
+    pages = [r.seq_from for r in asked if r.kind == "state"]
+    assert pages == [0, 7, 14, 21, 28]
+    assert all(r.limit == 7 for r in asked if r.seq_from is not None)
+    assert count(engine, "telemetry", mission_id, "uav0") == 30
