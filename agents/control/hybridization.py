@@ -15,18 +15,31 @@ integral of every partition is evaluated in closed form, so the NLP is exact.
 
 What the NLP gives versus Table 2.1
 -----------------------------------
-The problem is invariant under rotating the circle, and ``+-pi`` is a pinned
-knot, so its optimum is the *uniform* partition ``phi_j = -pi + j pi/4`` with knot
-values ``1.05239 (cos phi_j, sin phi_j)`` and objective ``3.8332e-3``. Every start
-of the multistart below lands there. The thesis' Table 2.1 is not a minimizer of
-(2.8) as printed: its breakpoints are non-uniform, its objective is ``7.113e-3``
-(1.86x the optimum), and even with its breakpoints held fixed the knot values that
-minimize (2.8) (a convex QP, see :func:`optimal_values`) differ from the printed
-ones by up to 0.06. We therefore ship both: :data:`TABLE_2_1` (printed values,
-for reproducing the thesis' model) and :data:`OPTIMAL_8` (our NLP's optimum,
-tested against :func:`hybridize`). Note the printed table lists each knot value
-as ``(cos, sin)`` although its row label says ``(sin, cos)`` (at ``phi = -pi`` it
-prints ``(-0.9942, 0.0012)``); :data:`TABLE_2_1` stores it as ``(sin, cos)``.
+Unbounded, the problem is invariant under rotating the circle, and ``+-pi`` is a
+pinned knot, so its optimum is the *uniform* partition ``phi_j = -pi + j pi/4``
+with knot values ``1.05239 (cos phi_j, sin phi_j)`` and objective ``3.8332e-3``
+(:data:`OPTIMAL_8`); every start of the multistart lands there. Table 2.1 is far
+from it (0.364 rad in the breakpoints, 0.373 in the values) and its objective is
+``7.113e-3``.
+
+Sec. 2.4.1 writes ``f_hat: [-pi, pi] -> [-1, 1]^2``. Read as a constraint on the
+knot values (``HybridizationOptions(value_bound=1.0)``) it breaks the rotation
+invariance: the optimum (:data:`BOXED_8`, objective ``6.4718e-3``, unique up to
+the mirror ``phi -> -phi``) puts four knots on the bound and has the table's
+non-uniform shape (partition widths growing from 0.59 to 0.95 rad, as the table's
+0.61 to 0.98). It is the closest formulation we found, but not within the issue's
+1e-3: 0.051 rad in the breakpoints, 0.048 in the values. Even with the table's
+breakpoints held fixed, the bounded optimal knot values differ from the printed
+ones by up to 0.009 (0.0023 at the knots off the bound), and the table's values
+at the four bound knots lie strictly inside it (0.980-0.995), where a converged
+solve puts them on it. Our guess: the table comes from an interior-point solve
+stopped before convergence (its objective is 10 % above :data:`BOXED_8`'s).
+The variants tried and their distances are listed in docs/numerics.md. We
+ship :data:`TABLE_2_1` (printed values, for reproducing the thesis' model),
+:data:`OPTIMAL_8` and :data:`BOXED_8` (each tested against :func:`hybridize`).
+Note the printed table lists each knot value as ``(cos, sin)`` although its row
+label says ``(sin, cos)`` (at ``phi = -pi`` it prints ``(-0.9942, 0.0012)``);
+:data:`TABLE_2_1` stores it as ``(sin, cos)``.
 """
 
 from __future__ import annotations
@@ -46,7 +59,9 @@ __all__ = [
     "PwaHeading",
     "TABLE_2_1",
     "OPTIMAL_8",
+    "BOXED_8",
     "hybridize",
+    "max_deviation",
     "optimal_values",
     "integrated_squared_error",
 ]
@@ -94,6 +109,15 @@ class PwaHeading:
         wrapped = (phi + np.pi) % (2.0 * np.pi) - np.pi
         idx = np.searchsorted(bp, wrapped, side="right") - 1
         return np.clip(idx, 0, self.n_partitions - 1).astype(np.int64)
+
+    def mirrored(self) -> PwaHeading:
+        """The image under ``phi -> -phi`` (sin odd, cos even): an equally good fit."""
+        return PwaHeading(
+            breakpoints_rad=tuple(float(-v) for v in reversed(self.breakpoints_rad)),
+            sin_values=tuple(float(-v) for v in reversed(self.sin_values)),
+            cos_values=tuple(float(v) for v in reversed(self.cos_values)),
+            objective=self.objective,
+        )
 
     def evaluate(self, phi_rad: NDArray[np.float64] | float) -> NDArray[np.float64]:
         """``(..., 2)`` approximation ``(sin, cos)`` at headings wrapped to ``[-pi, pi)``."""
@@ -158,6 +182,11 @@ class HybridizationOptions:
         min_width_rad: lower bound on each partition's width [rad].
         tol: IPOPT tolerance.
         max_iter: IPOPT iteration limit per start.
+        value_bound: if set, every knot value is constrained to
+            ``[-value_bound, value_bound]`` -- the codomain ``[-1, 1]^2`` of
+            ``f_hat`` in sec. 2.4.1 read as a constraint (``1.0``); this is what
+            makes the optimum non-uniform like Table 2.1. ``None``: unbounded
+            (a loose ``+-2`` box only keeps IPOPT away from nonsense).
     """
 
     n_partitions: int = 8
@@ -167,6 +196,7 @@ class HybridizationOptions:
     min_width_rad: float = 1e-3
     tol: float = 1e-12
     max_iter: int = 500
+    value_bound: float | None = None
 
 
 def hybridize(options: HybridizationOptions | None = None) -> PwaHeading:
@@ -184,6 +214,9 @@ def hybridize(options: HybridizationOptions | None = None) -> PwaHeading:
         raise ValueError(f"n_partitions must be >= 2, got {n}")
     if opts.n_starts < 1:
         raise ValueError("n_starts must be >= 1")
+    if opts.value_bound is not None and not opts.value_bound > 0:
+        raise ValueError(f"value_bound must be > 0 or None, got {opts.value_bound}")
+    zb = 2.0 if opts.value_bound is None else float(opts.value_bound)
     inner = ca.MX.sym("phi", n - 1)  # type: ignore[arg-type]
     zs = ca.MX.sym("zs", n)  # type: ignore[arg-type]  # knot values 0..n-1; knot n = knot 0
     zc = ca.MX.sym("zc", n)  # type: ignore[arg-type]
@@ -206,8 +239,8 @@ def hybridize(options: HybridizationOptions | None = None) -> PwaHeading:
     }
     solver = ca.nlpsol("hyb", "ipopt", nlp, ipopt_opts)
     rng = np.random.default_rng(opts.seed)
-    lbx = np.r_[np.full(n - 1, -np.pi), np.full(2 * n, -2.0)]
-    ubx = np.r_[np.full(n - 1, np.pi), np.full(2 * n, 2.0)]
+    lbx = np.r_[np.full(n - 1, -np.pi), np.full(2 * n, -zb)]
+    ubx = np.r_[np.full(n - 1, np.pi), np.full(2 * n, zb)]
     best: PwaHeading | None = None
     for start in range(opts.n_starts):
         if start == 0 and opts.uniform_first:
@@ -218,6 +251,7 @@ def hybridize(options: HybridizationOptions | None = None) -> PwaHeading:
             knots = np.r_[-np.pi, -np.pi + np.cumsum(w + 2 * opts.min_width_rad)]
             knots[-1] = np.pi
         x0 = np.r_[knots[1:-1], np.sin(knots[:-1]), np.cos(knots[:-1])]
+        x0 = np.clip(x0, lbx, ubx)
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=opts.min_width_rad, ubg=2 * np.pi)
         stats = solver.stats()
         if not stats.get("success", False):
@@ -235,6 +269,24 @@ def hybridize(options: HybridizationOptions | None = None) -> PwaHeading:
     if best is None:
         raise RuntimeError("hybridization NLP (2.8): no start converged")
     return best
+
+
+def max_deviation(a: PwaHeading, b: PwaHeading) -> tuple[float, float]:
+    """``(max |breakpoint difference|, max |knot value difference|)`` of two fits.
+
+    Both must have the same number of partitions. Used to compare a solve of
+    (2.8) with Table 2.1 (issue: "within 1e-3").
+    """
+    if a.n_partitions != b.n_partitions:
+        raise ValueError(f"partition counts differ: {a.n_partitions} vs {b.n_partitions}")
+    d_bp = float(np.max(np.abs(np.subtract(a.breakpoints_rad, b.breakpoints_rad))))
+    d_z = float(
+        max(
+            np.max(np.abs(np.subtract(a.sin_values, b.sin_values))),
+            np.max(np.abs(np.subtract(a.cos_values, b.cos_values))),
+        )
+    )
+    return d_bp, d_z
 
 
 def optimal_values(breakpoints_rad: NDArray[np.float64] | tuple[float, ...]) -> PwaHeading:
@@ -304,3 +356,28 @@ OPTIMAL_8 = PwaHeading(
     ),
 )
 """Optimum of (2.8) for n = 8 as computed by :func:`hybridize` (objective 3.8332e-3)."""
+
+# Optimum of (2.8) with the knot values bounded to [-1, 1] (value_bound=1.0), in the
+# orientation of Table 2.1 (its mirror image phi -> -phi is equally optimal). Computed by
+# hybridize(HybridizationOptions(value_bound=1.0)); four knot values sit on the bound.
+_BOX_BP = (
+    -np.pi, -2.5566040864, -1.8527354073, -1.0947829404, -0.3135352107,
+    0.4942073277, 1.2923653413, 2.2466265055, np.pi,
+)
+_BOX_SIN = (
+    0.0037542615, -0.5746203463, -1.0, -0.9349406163, -0.3250671112,
+    0.5033730510, 1.0, 0.8470963684, 0.0037542615,
+)
+_BOX_COS = (
+    -1.0, -0.8692623804, -0.2899281457, 0.4814277083, 1.0,
+    0.9292627117, 0.2915192105, -0.6851807511, -1.0,
+)
+
+BOXED_8 = PwaHeading(
+    breakpoints_rad=_BOX_BP,
+    sin_values=_BOX_SIN,
+    cos_values=_BOX_COS,
+    objective=integrated_squared_error(_BOX_BP, _BOX_SIN, _BOX_COS),
+)
+"""Optimum of (2.8) with knot values in ``[-1, 1]`` (objective 6.4718e-3); the closest
+formulation to Table 2.1 we found (within 0.051 rad / 0.048), see the module docstring."""

@@ -7,11 +7,13 @@ import pytest
 from scipy.integrate import quad
 
 from agents.control.hybridization import (
+    BOXED_8,
     OPTIMAL_8,
     TABLE_2_1,
     HybridizationOptions,
     hybridize,
     integrated_squared_error,
+    max_deviation,
     optimal_values,
 )
 
@@ -66,6 +68,64 @@ def test_table_2_1_is_not_a_minimizer_of_2_8() -> None:
         np.max(np.abs(np.subtract(fixed.cos_values, TABLE_2_1.cos_values))),
     )
     assert gap > 0.05
+
+
+def _oriented_like_table(sol):
+    """The bounded optimum is unique up to the mirror phi -> -phi; pick the table's side."""
+    m = sol.mirrored()
+    return m if max_deviation(m, TABLE_2_1)[0] < max_deviation(sol, TABLE_2_1)[0] else sol
+
+
+def test_bounded_nlp_reproduces_boxed_constants() -> None:
+    sol = _oriented_like_table(hybridize(HybridizationOptions(value_bound=1.0, n_starts=4)))
+    d_bp, d_z = max_deviation(sol, BOXED_8)
+    assert d_bp < 1e-6 and d_z < 1e-6
+    assert sol.objective == pytest.approx(6.4718319e-3, rel=1e-6)
+    assert max(np.max(np.abs(sol.sin_values)), np.max(np.abs(sol.cos_values))) <= 1.0 + 1e-7
+    # four knots on the bound (at -pi: cos, then sin, cos, sin)
+    on_bound = np.isclose(np.abs(np.r_[sol.sin_values[:-1], sol.cos_values[:-1]]), 1.0, atol=1e-6)
+    assert int(on_bound.sum()) == 4
+
+
+@pytest.mark.parametrize("seed", [3, 7])
+def test_bounded_random_starts_reach_the_same_optimum(seed: int) -> None:
+    opts = HybridizationOptions(value_bound=1.0, n_starts=1, uniform_first=False, seed=seed)
+    sol = _oriented_like_table(hybridize(opts))
+    assert sol.objective == pytest.approx(BOXED_8.objective, rel=1e-6)
+    assert max(max_deviation(sol, BOXED_8)) < 1e-5
+
+
+def test_bound_moves_the_optimum_toward_table_2_1() -> None:
+    """The value bound is what gives the table's shape; distances as in docs/numerics.md."""
+    d_free = max_deviation(OPTIMAL_8, TABLE_2_1)
+    d_box = max_deviation(BOXED_8, TABLE_2_1)
+    assert d_free[0] == pytest.approx(0.3644, abs=1e-4)
+    assert d_box[0] == pytest.approx(0.0509, abs=1e-3)
+    assert d_box[1] == pytest.approx(0.0482, abs=1e-3)
+    widths_box, widths_table = np.diff(BOXED_8.breakpoints_rad), np.diff(TABLE_2_1.breakpoints_rad)
+    assert np.max(np.abs(widths_box - widths_table)) < 0.07
+
+
+@pytest.mark.xfail(strict=True, reason="issue 3: no formulation of (2.8) found that gives Table "
+                   "2.1 within 1e-3 (closest: value bound [-1,1], 0.051/0.048; docs/numerics.md)")
+def test_nlp_regenerates_table_2_1_within_1e_3() -> None:
+    sol = _oriented_like_table(hybridize(HybridizationOptions(value_bound=1.0, n_starts=4)))
+    d_bp, d_z = max_deviation(sol, TABLE_2_1)
+    assert d_bp < 1e-3 and d_z < 1e-3
+
+
+def test_bad_value_bound_is_rejected() -> None:
+    with pytest.raises(ValueError, match="value_bound"):
+        hybridize(HybridizationOptions(value_bound=0.0))
+
+
+def test_mirrored_fit_has_same_objective() -> None:
+    m = TABLE_2_1.mirrored()
+    assert m.breakpoints_rad[1] == pytest.approx(-2.2449)
+    assert integrated_squared_error(m.breakpoints_rad, m.sin_values, m.cos_values) == pytest.approx(
+        TABLE_2_1.objective, rel=1e-12
+    )
+    assert m.mirrored() == TABLE_2_1
 
 
 def test_table_2_1_stored_as_sin_cos() -> None:
