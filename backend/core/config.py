@@ -9,6 +9,7 @@ class, so one ``DATABASE_URL`` selects the database for both.
 from __future__ import annotations
 
 import logging
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Literal
@@ -21,6 +22,8 @@ from sqlalchemy.exc import ArgumentError
 logger = logging.getLogger(__name__)
 
 DEFAULT_DATABASE_URL = "sqlite:///./data/skyplume.db"
+DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
+_ENDPOINT_RE = re.compile(r"^(tcp|udp|tls|quic)/(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
 #: Values that mean "nobody set this": rejected outside development.
 PLACEHOLDER_SECRETS = frozenset({"changethis", "changeme", "secret", "password", "token"})
 
@@ -43,11 +46,15 @@ class Settings(BaseSettings):
         migrate_on_start: apply Alembic migrations when the app starts.
         page_limit_max: largest ``limit`` a data query accepts.
         zenoh_mode: the backend's Zenoh session: ``router`` (default: it is the
-            local router agents connect to), or ``peer`` / ``client`` of an
-            external router named in ``zenoh_connect``.
+            local router agents connect to), or ``client`` / ``peer`` of an
+            external router named in ``zenoh_connect`` (e.g. docker-compose's
+            ``eclipse/zenoh``).
         zenoh_listen: endpoints the session listens on (comma separated in the
-            environment); loopback by default, never every interface.
-        zenoh_connect: endpoints to connect to (an external router or peers).
+            environment). Default: ``tcp/127.0.0.1:7447`` for a router, none
+            for a client or peer (a client never listens). Explicit addresses
+            only: ``0.0.0.0`` / ``[::]`` (every interface) are refused.
+        zenoh_connect: endpoints to connect to (comma separated): the external
+            router; required in ``client`` and ``peer`` mode.
         zenoh_agent_endpoint: the endpoint launched agents connect to; default
             the first listen endpoint (router) or the first connect endpoint.
         agent_log_dir: where launched agent and world processes write their
@@ -74,7 +81,7 @@ class Settings(BaseSettings):
     migrate_on_start: bool = True
     page_limit_max: Annotated[int, Field(ge=1, le=100_000)] = 5000
     zenoh_mode: Literal["router", "peer", "client"] = "router"
-    zenoh_listen: Annotated[list[str], NoDecode] = ["tcp/127.0.0.1:7447"]
+    zenoh_listen: Annotated[list[str], NoDecode] = [DEFAULT_ZENOH_LISTEN]
     zenoh_connect: Annotated[list[str], NoDecode] = []
     zenoh_agent_endpoint: str | None = None
     agent_log_dir: Path = Path("./data/agents")
@@ -89,6 +96,15 @@ class Settings(BaseSettings):
             return [o.strip().rstrip("/") for o in value.split(",") if o.strip()]
         return value
 
+    @model_validator(mode="before")
+    @classmethod
+    def _listen_default_by_mode(cls, data: object) -> object:
+        # a client / peer of an external router listens nowhere unless told to
+        if isinstance(data, dict) and data.get("zenoh_mode") in ("client", "peer") \
+                and "zenoh_listen" not in data:
+            return {**data, "zenoh_listen": []}
+        return data
+
     @field_validator("zenoh_listen", "zenoh_connect", mode="before")
     @classmethod
     def _split_endpoints(cls, value: object) -> object:
@@ -98,17 +114,22 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _valid_zenoh(self) -> Settings:
-        from agents.transport.zenoh_session import SessionConfig
-
-        try:
-            SessionConfig(mode=self.zenoh_mode, listen=tuple(self.zenoh_listen),
-                          connect=tuple(self.zenoh_connect))
-            if self.zenoh_agent_endpoint is not None:
-                SessionConfig(mode="peer", connect=(self.zenoh_agent_endpoint,))
-        except ValueError as exc:
-            raise ValueError(f"SKYPLUME_ZENOH_*: {exc}") from None
-        if self.zenoh_mode == "router" and not self.zenoh_listen:
-            raise ValueError("SKYPLUME_ZENOH_LISTEN: a router needs a listen endpoint")
+        named = [("SKYPLUME_ZENOH_LISTEN", e) for e in self.zenoh_listen]
+        named += [("SKYPLUME_ZENOH_CONNECT", e) for e in self.zenoh_connect]
+        if self.zenoh_agent_endpoint is not None:
+            named.append(("SKYPLUME_ZENOH_AGENT_ENDPOINT", self.zenoh_agent_endpoint))
+        for var, endpoint in named:
+            check_zenoh_endpoint(endpoint, var=var)
+        mode = self.zenoh_mode
+        if mode == "router" and not self.zenoh_listen:
+            raise ValueError("SKYPLUME_ZENOH_LISTEN: a router needs a listen endpoint "
+                             f"(e.g. {DEFAULT_ZENOH_LISTEN})")
+        if mode in ("client", "peer") and not self.zenoh_connect:
+            raise ValueError(f"SKYPLUME_ZENOH_CONNECT: zenoh mode {mode!r} needs the external "
+                             "router's endpoint (e.g. tcp/127.0.0.1:7447)")
+        if mode == "client" and self.zenoh_listen:
+            raise ValueError("SKYPLUME_ZENOH_LISTEN: a client does not listen; leave it empty "
+                             "(or use SKYPLUME_ZENOH_MODE=peer)")
         return self
 
     def agent_endpoint(self) -> str:
@@ -160,6 +181,26 @@ class Settings(BaseSettings):
         if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:"):
             return None
         return Path(url.database)
+
+
+def check_zenoh_endpoint(endpoint: str, *, var: str = "zenoh endpoint") -> str:
+    """Return ``endpoint`` if it is an explicit ``<proto>/<address>:<port>`` endpoint.
+
+    Raises:
+        ValueError: naming ``var``: not of that form, a port outside 1..65535, or
+            an address that binds every interface (``0.0.0.0``, ``[::]``).
+    """
+    m = _ENDPOINT_RE.match(endpoint)
+    if m is None:
+        raise ValueError(f"{var}: {endpoint!r} is not an endpoint like 'tcp/127.0.0.1:7447' "
+                         "(tcp|udp|tls|quic, an address and a port)")
+    host, port = m.group(2), int(m.group(3))
+    if not 0 < port < 65536:
+        raise ValueError(f"{var}: {endpoint!r}: port {port} is not in 1..65535")
+    if host in ("0.0.0.0", "[::]", "[0:0:0:0:0:0:0:0]"):
+        raise ValueError(f"{var}: {endpoint!r} binds every interface; name the address "
+                         "(e.g. tcp/127.0.0.1:7447)")
+    return endpoint
 
 
 @lru_cache(maxsize=1)

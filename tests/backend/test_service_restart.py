@@ -4,8 +4,10 @@ The real ``skyplume serve`` (router on its own loopback port) launches a
 simulated mission in real time; the test kills the server, waits, starts
 it again on the same database and endpoints. The agents (peers with their own
 listeners) keep flying meanwhile; the restarted service resumes the mission and
-back-fills the measurements it missed from the agents' history: no sequence
-gaps afterwards, and the mission finishes with a result.
+back-fills what it missed from the agents' bounded history (states,
+measurements, estimates, designs, penalties, events): no sequence gaps
+afterwards in telemetry, measurements, estimates or designs, and the mission
+finishes with a result.
 """
 
 from __future__ import annotations
@@ -142,16 +144,28 @@ def test_service_killed_mid_mission_resumes_and_backfills_without_gaps(
     assert set(resumed["data"]["processes_found"]) == set(pids)  # the same processes
     backfills = api.get(f"/missions/{mid}/events", params={"kind": "backfill"}).json()["items"]
     assert backfills and sum(b["data"]["stored"] for b in backfills) > 0
+    # the service really missed the states of its downtime (>= 3 s at 1 Hz per vehicle)
+    assert sum(b["data"]["by_stream"].get("telemetry", 0) for b in backfills) >= 2 * 3
+    assert all(b["data"]["unavailable"] == {} for b in backfills)  # the history held it all
+
+    def sequence(vid: str, stream: str) -> dict[str, Any]:
+        seq: dict[str, Any] = api.get(f"/missions/{mid}/vehicles/{vid}/sequence",
+                                      params={"stream": stream}).json()
+        return seq
+
     for vid in ("uav0", "uav1"):
-        meas = api.get(f"/missions/{mid}/vehicles/{vid}/sequence",
-                       params={"stream": "measurements"}).json()
+        meas = sequence(vid, "measurements")
         assert meas["gaps"] == [] and meas["first"] == 0, meas
         assert meas["count"] == meas["last"] + 1 >= 12  # readings every 2 s over 36 s
-        tel = api.get(f"/missions/{mid}/vehicles/{vid}/sequence",
-                      params={"stream": "telemetry"}).json()
-        assert tel["gaps"], tel  # the service really missed the states of its downtime
+        tel = sequence(vid, "telemetry")
+        assert tel["gaps"] == [] and tel["first"] == 0, tel
+        assert tel["count"] == tel["last"] + 1, tel
         # the agents' own count went on (never restarted) and they flew to the end
         assert tel["last"] >= before[vid] + 10, (before, tel)
+        for stream in ("estimates", "designs"):
+            seq = sequence(vid, stream)
+            assert seq["count"] >= 1 and seq["first"] == 0 and seq["gaps"] == [], (stream, seq)
+            assert seq["count"] == seq["last"] + 1, (stream, seq)
     result = api.get(f"/missions/{mid}/result").raise_for_status().json()
     assert result["times"][-1] >= 30.0 and result["vehicles_lost"] == {}
     assert result["measurements"] == sum(

@@ -45,3 +45,53 @@ def test_placeholder_secrets_only_in_development(caplog: pytest.LogCaptureFixtur
     with pytest.raises(ValidationError, match="at least 16"):
         Settings(bootstrap_token="short-token", environment="production")
     Settings(bootstrap_token="a-real-secret-of-some-length", environment="production")
+
+
+def test_zenoh_defaults_router_on_loopback(monkeypatch: pytest.MonkeyPatch) -> None:
+    for var in ("SKYPLUME_ZENOH_MODE", "SKYPLUME_ZENOH_LISTEN", "SKYPLUME_ZENOH_CONNECT"):
+        monkeypatch.delenv(var, raising=False)
+    s = Settings(_env_file=None)  # type: ignore[call-arg]
+    assert (s.zenoh_mode, s.zenoh_listen, s.zenoh_connect) == (
+        "router", ["tcp/127.0.0.1:7447"], [])
+    assert s.agent_endpoint() == "tcp/127.0.0.1:7447"
+
+
+def test_zenoh_client_of_an_external_router_from_the_environment(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SKYPLUME_ZENOH_MODE", "client")
+    monkeypatch.setenv("SKYPLUME_ZENOH_CONNECT", "tcp/127.0.0.1:17447, tcp/127.0.0.1:17448")
+    monkeypatch.delenv("SKYPLUME_ZENOH_LISTEN", raising=False)
+    s = Settings(_env_file=None)  # type: ignore[call-arg]
+    assert s.zenoh_mode == "client" and s.zenoh_listen == []  # a client listens nowhere
+    assert s.zenoh_connect == ["tcp/127.0.0.1:17447", "tcp/127.0.0.1:17448"]
+    assert s.agent_endpoint() == "tcp/127.0.0.1:17447"  # agents join the same router
+    monkeypatch.setenv("SKYPLUME_ZENOH_MODE", "peer")
+    monkeypatch.setenv("SKYPLUME_ZENOH_LISTEN", "tcp/127.0.0.1:17449")
+    s = Settings(_env_file=None)  # type: ignore[call-arg]
+    assert s.zenoh_listen == ["tcp/127.0.0.1:17449"] and s.agent_endpoint() == \
+        "tcp/127.0.0.1:17447"
+
+
+@pytest.mark.parametrize(("env", "match"), [
+    ({"SKYPLUME_ZENOH_MODE": "bridge"}, "zenoh_mode"),
+    ({"SKYPLUME_ZENOH_MODE": "client"}, "SKYPLUME_ZENOH_CONNECT: zenoh mode 'client' needs"),
+    ({"SKYPLUME_ZENOH_MODE": "peer"}, "SKYPLUME_ZENOH_CONNECT: zenoh mode 'peer' needs"),
+    ({"SKYPLUME_ZENOH_MODE": "client", "SKYPLUME_ZENOH_CONNECT": "tcp/127.0.0.1:7447",
+      "SKYPLUME_ZENOH_LISTEN": "tcp/127.0.0.1:7448"}, "a client does not listen"),
+    ({"SKYPLUME_ZENOH_LISTEN": ""}, "a router needs a listen endpoint"),
+    ({"SKYPLUME_ZENOH_LISTEN": "tcp/0.0.0.0:7447"}, "SKYPLUME_ZENOH_LISTEN: .* every interface"),
+    ({"SKYPLUME_ZENOH_CONNECT": "tcp/[::]:7447"}, "SKYPLUME_ZENOH_CONNECT: .* every interface"),
+    ({"SKYPLUME_ZENOH_CONNECT": "127.0.0.1:7447"}, "SKYPLUME_ZENOH_CONNECT: .* not an endpoint"),
+    ({"SKYPLUME_ZENOH_LISTEN": "tcp/127.0.0.1"}, "SKYPLUME_ZENOH_LISTEN: .* not an endpoint"),
+    ({"SKYPLUME_ZENOH_LISTEN": "tcp/127.0.0.1:70000"}, "port 70000 is not in 1..65535"),
+    ({"SKYPLUME_ZENOH_AGENT_ENDPOINT": "localhost"}, "SKYPLUME_ZENOH_AGENT_ENDPOINT"),
+])
+def test_bad_zenoh_settings_name_the_variable(
+        monkeypatch: pytest.MonkeyPatch, env: dict[str, str], match: str) -> None:
+    for var in ("SKYPLUME_ZENOH_MODE", "SKYPLUME_ZENOH_LISTEN", "SKYPLUME_ZENOH_CONNECT",
+                "SKYPLUME_ZENOH_AGENT_ENDPOINT"):
+        monkeypatch.delenv(var, raising=False)
+    for var, value in env.items():
+        monkeypatch.setenv(var, value)
+    with pytest.raises(ValidationError, match=match):
+        Settings(_env_file=None)  # type: ignore[call-arg]
