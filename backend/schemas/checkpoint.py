@@ -41,6 +41,16 @@ class CheckpointPublic(BaseModel):
     version: int = Field(description="checkpoint-set version in which this one last changed")
 
 
+class VehicleAck(BaseModel):
+    """Which checkpoint-set version one vehicle's agent has acknowledged."""
+
+    vehicle_id: str
+    acknowledged_version: int | None = Field(
+        description="highest set version the agent applies (its State.checkpoint_version); "
+        "null until it reported one"
+    )
+
+
 class CheckpointSet(BaseModel):
     """A mission's checkpoints and the set's version."""
 
@@ -48,6 +58,7 @@ class CheckpointSet(BaseModel):
     acknowledged_version: int | None = Field(
         description="lowest version all vehicles acknowledged; null until they have"
     )
+    vehicles: list[VehicleAck] = Field(description="the acknowledged version per vehicle")
     items: list[CheckpointPublic]
 
 
@@ -60,6 +71,7 @@ class CheckpointEditResult(BaseModel):
     acknowledged_version: int | None = Field(
         description="lowest version all vehicles acknowledged; null until they have"
     )
+    vehicles: list[VehicleAck] = Field(description="the acknowledged version per vehicle")
 
 
 class CheckpointEditPublic(PublicModel):

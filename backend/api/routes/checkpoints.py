@@ -4,7 +4,9 @@ Each change creates a new version of the mission's checkpoint set. For a
 running or paused mission the new set is handed to the
 :class:`~backend.core.ports.EditPublisher` after the commit; the answer's
 ``acknowledged_version`` is the lowest version every vehicle has acknowledged,
-``null`` until they all have (nothing acknowledges before the bridge exists).
+``null`` until they all have (nothing acknowledges before the bridge exists);
+``vehicles`` gives each vehicle's acknowledged version (what its agent reports
+applying in ``State.checkpoint_version``, recorded by the bridge).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from backend.schemas.checkpoint import (
     CheckpointPublic,
     CheckpointSet,
     CheckpointUpdate,
+    VehicleAck,
 )
 
 logger = logging.getLogger(__name__)
@@ -52,6 +55,11 @@ def checkpoint_public(cp: Checkpoint) -> CheckpointPublic:
         priority=cp.priority,
         version=cp.version,
     )
+
+
+def vehicle_acks(mission: Mission) -> list[VehicleAck]:
+    return [VehicleAck(vehicle_id=v.vehicle_id, acknowledged_version=v.acked_checkpoint_version)
+            for v in sorted(mission.vehicles, key=lambda v: v.vehicle_id)]
 
 
 def _publish(db: Session, publisher: EditPublisher, mission: Mission) -> bool:
@@ -85,6 +93,7 @@ def _result(
         version=mission.checkpoint_version,
         published=published,
         acknowledged_version=acknowledged_version(mission),
+        vehicles=vehicle_acks(mission),
     )
 
 
@@ -94,6 +103,7 @@ def list_checkpoints(db: SessionDep, _: ReaderDep, mission_id: MissionId) -> Che
     return CheckpointSet(
         version=mission.checkpoint_version,
         acknowledged_version=acknowledged_version(mission),
+        vehicles=vehicle_acks(mission),
         items=[checkpoint_public(cp) for cp in mission.checkpoints],
     )
 

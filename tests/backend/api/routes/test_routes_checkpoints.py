@@ -53,7 +53,9 @@ def test_add_edit_delete_versions_and_history(
     assert r.json()["version"] == 4
     r = client.delete(_url(mission, "/hospital"), headers=op)
     assert r.status_code == 200 and r.json() == {
-        "checkpoint": None, "version": 5, "published": False, "acknowledged_version": None}
+        "checkpoint": None, "version": 5, "published": False, "acknowledged_version": None,
+        "vehicles": [{"vehicle_id": "uav0", "acknowledged_version": None},
+                     {"vehicle_id": "uav1", "acknowledged_version": None}]}
 
     history = client.get(_url(mission, "/hospital/history"), headers=op).json()
     assert [(h["action"], h["version"]) for h in history] == [
@@ -122,11 +124,14 @@ def test_running_mission_edits_are_published(
     db.commit()
     body = client.get(_url(mission), headers=op).json()
     assert body["acknowledged_version"] is None  # uav1 has not acknowledged
+    assert body["vehicles"] == [{"vehicle_id": "uav0", "acknowledged_version": 3},
+                                {"vehicle_id": "uav1", "acknowledged_version": None}]
     update_vehicle(db, mid, "uav1", acked_checkpoint_version=2)
     db.commit()
     assert client.get(_url(mission), headers=op).json()["acknowledged_version"] == 2
     r = client.patch(_url(mission, "/cp1"), json={"priority": 1}, headers=op)
     assert (r.json()["version"], r.json()["acknowledged_version"]) == (4, 2)
+    assert [v["acknowledged_version"] for v in r.json()["vehicles"]] == [3, 2]
 
 
 def test_publish_failure_is_an_event_not_an_error(
