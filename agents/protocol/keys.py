@@ -12,8 +12,9 @@ Key families:
 
 * team keys (agents, backend): ``vehicle/<vid>/{state,measurement,estimate,
   waypoints,plan,penalties}``, ``checkpoints``, ``command``, ``alive/<vid>``
-  (liveliness) and the measurement back-fill queryable
-  ``vehicle/<vid>/history``;
+  (liveliness) and the history queryable ``vehicle/<vid>/history`` (an
+  agent's bounded history of what it published: teammates' measurement
+  hand-over, the backend's back-fill of every stream);
 * simulation keys (world process <-> simulated vehicle ports):
   ``vehicle/<vid>/cmd`` (velocity command to the plant),
   ``world/vehicle/<vid>/odometry`` (plant state),
@@ -132,8 +133,8 @@ _SPECS: tuple[KeySpec, ...] = (
     KeySpec("penalties", "vehicle/{vid}/penalties", "Penalties", Kind.PUBSUB,
             "agent <vid>", "teammates, backend", "1/dt", _LATEST),
     KeySpec("history", "vehicle/{vid}/history", "HistoryRequest -> HistoryReply",
-            Kind.QUERYABLE, "agent <vid> (answers)", "teammates met again (query)",
-            "on (re)contact", _EVERY),
+            Kind.QUERYABLE, "agent <vid> (answers)",
+            "teammates met again, backend back-fill (query)", "on (re)contact", _EVERY),
     KeySpec("checkpoints", "checkpoints", "CheckpointSet", Kind.PUBSUB,
             "backend / simulate", "agents", "on edit", _CONTROL),
     KeySpec("command", "command", "Command", Kind.PUBSUB,
