@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import case, update
+from sqlalchemy import Table, bindparam, case, update
 from sqlalchemy.exc import OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -85,6 +85,7 @@ class IngestWriter:
         self._q: queue.SimpleQueue[tuple[str, Row] | _Barrier | None] = queue.SimpleQueue()
         self._vehicles: dict[tuple[int, str], dict[str, Any]] = {}
         self._vlock = threading.Lock()
+        self._woken = False  # a wake-up for pending vehicle status is queued
         self.stats = IngestStats()
         self._thread: threading.Thread | None = None
         self._closed = False
@@ -110,7 +111,9 @@ class IngestWriter:
             if acked_checkpoint_version is not None:
                 cur["acked"] = max(cur.get("acked", acked_checkpoint_version),
                                    acked_checkpoint_version)
-        self._q.put(("", {}))  # wake the writer even when no row follows
+            wake, self._woken = not self._woken, True
+        if wake:  # the writer must run even when no row follows (once per batch)
+            self._q.put(("", {}))
 
     def flush(self, timeout_s: float = 10.0) -> bool:
         """Wait until everything queued before this call is written; False on timeout."""
@@ -178,6 +181,7 @@ class IngestWriter:
                         rows.setdefault(more[0], []).append(more[1])
             with self._vlock:
                 vehicles, self._vehicles = self._vehicles, {}
+                self._woken = False
             if rows or vehicles:
                 self._write(rows, vehicles)
             for b in barriers:
@@ -232,14 +236,11 @@ class IngestWriter:
     def _apply(self, db: Session, rows: dict[str, list[Row]],
                vehicles: dict[tuple[int, str], dict[str, Any]]) -> None:
         for stream, rs in rows.items():
-            # one statement per column set (executemany needs the same keys in every row)
-            shapes: dict[frozenset[str], list[Row]] = {}
-            for r in rs:
-                shapes.setdefault(frozenset(r), []).append(r)
-            for group in shapes.values():
-                inserted = insert_batch(db, stream, group)
-                self.stats.stored += inserted
-                self.stats.duplicates += len(group) - inserted
+            inserted = insert_batch(db, stream, rs)  # one statement per column set
+            self.stats.stored += inserted
+            self.stats.duplicates += len(rs) - inserted
+        # plain status (alive/mode/last seen): one executemany per set of fields
+        plain: dict[tuple[str, ...], list[dict[str, Any]]] = {}
         for (mission_id, vehicle_id), fields in vehicles.items():
             values: dict[str, Any] = {k: fields[k] for k in ("alive", "mode", "last_seen")
                                       if k in fields}
@@ -248,6 +249,17 @@ class IngestWriter:
                 col = Vehicle.acked_checkpoint_version
                 values["acked_checkpoint_version"] = case(
                     (col.is_(None), acked), (col < acked, acked), else_=col)
-            db.execute(update(Vehicle).where(Vehicle.mission_id == mission_id,
-                                             Vehicle.vehicle_id == vehicle_id).values(**values))
+                db.execute(update(Vehicle).where(Vehicle.mission_id == mission_id,
+                                                 Vehicle.vehicle_id == vehicle_id)
+                           .values(**values))
+            elif values:
+                plain.setdefault(tuple(sorted(values)), []).append(
+                    {"b_mission": mission_id, "b_vehicle": vehicle_id, **values})
+        table: Table = Vehicle.__table__  # type: ignore[assignment]
+        for keys, params in plain.items():
+            stmt = (update(table)
+                    .where(table.c.mission_id == bindparam("b_mission"),
+                           table.c.vehicle_id == bindparam("b_vehicle"))
+                    .values({k: bindparam(k) for k in keys}))
+            db.connection().execute(stmt, params)
         self.stats.batches += 1

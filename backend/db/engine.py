@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 from typing import Any
 
+import msgspec
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
@@ -22,6 +24,23 @@ def normalize_url(url: str | URL) -> URL:
     if parsed.get_backend_name() == "postgresql" and parsed.drivername == "postgresql":
         parsed = parsed.set(drivername="postgresql+psycopg")
     return parsed
+
+
+_json_encoder = msgspec.json.Encoder()
+_json_decoder = msgspec.json.Decoder()
+
+
+def json_serializer(value: Any) -> str:
+    """JSON columns' text: strict JSON (a non-finite float becomes ``null``), by msgspec."""
+    return _json_encoder.encode(value).decode()
+
+
+def json_deserializer(text: str | bytes) -> Any:
+    """Parse a JSON column; text an older writer left with ``NaN`` is still read."""
+    try:
+        return _json_decoder.decode(text)
+    except msgspec.DecodeError:
+        return json.loads(text)
 
 
 def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
@@ -43,8 +62,11 @@ def create_db_engine(url: str | URL, **kwargs: Any) -> Engine:
     ``foreign_keys=ON``, WAL journal, ``synchronous=NORMAL`` and a busy timeout;
     connections may be used from the server's worker threads.
     PostgreSQL: psycopg 3, pre-ping so a restarted server is survived.
+    JSON columns are written and read with msgspec (:func:`json_serializer`).
     """
     parsed = normalize_url(url)
+    kwargs.setdefault("json_serializer", json_serializer)
+    kwargs.setdefault("json_deserializer", json_deserializer)
     if parsed.get_backend_name() == "sqlite":
         database = parsed.database or ""
         if database and database != ":memory:" and not database.startswith("file:"):

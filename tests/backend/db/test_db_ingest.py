@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import pytest
 from sqlalchemy import func, select
+from sqlalchemy.exc import DataError, IntegrityError
 from sqlalchemy.orm import Session
 
 from agents.protocol.scenario import parse_scenario
@@ -99,3 +101,45 @@ def test_rows_go_with_their_mission(db: Session, mission_id: int) -> None:
     db.commit()
     delete_mission(db, mission_id)
     assert db.scalar(select(func.count()).select_from(Telemetry)) == 0
+
+
+def test_defaults_are_filled_and_rows_of_different_shapes_go_together(
+    db: Session, mission_id: int
+) -> None:
+    before = datetime.now(UTC)
+    full = _state(mission_id, "uav0", 1)
+    bare = {"mission_id": mission_id, "vehicle_id": "uav0", "seq": 2, "t": 0.2,
+            "x": 1.0, "y": 2.0, "z": 3.0}
+    assert insert_batch(db, "telemetry", [full, bare, {**bare, "seq": 3}]) == 3
+    db.commit()
+    rows = {r.seq: r for r in db.scalars(select(Telemetry))}
+    assert (rows[2].vx, rows[2].vy, rows[2].vz, rows[2].mode, rows[2].extra) == (
+        0.0, 0.0, 0.0, None, None)
+    assert rows[1].vx == 1.0 and rows[1].extra == {"link": {"uav1": True}}
+    for r in rows.values():
+        received = r.received_at.replace(tzinfo=UTC) if r.received_at.tzinfo is None \
+            else r.received_at
+        assert received >= before - timedelta(seconds=1)
+
+
+def test_several_batches_in_one_transaction(db: Session, mission_id: int) -> None:
+    # PostgreSQL stages each batch in a temporary table: the second must not see the first
+    assert insert_batch(db, "telemetry", [_state(mission_id, "uav0", s) for s in range(5)]) == 5
+    assert insert_batch(db, "telemetry", [_state(mission_id, "uav1", s) for s in range(3)]) == 3
+    assert insert_batch(db, "telemetry", [_state(mission_id, "uav0", s) for s in range(6)]) == 1
+    db.commit()
+    assert insert_batch(db, "telemetry", [_state(mission_id, "uav1", s) for s in range(4)]) == 1
+    db.commit()
+    assert db.scalar(select(func.count()).select_from(Telemetry)) == 10
+
+
+def test_a_refused_batch_raises_sqlalchemy_errors(db: Session, mission_id: int) -> None:
+    with pytest.raises(IntegrityError):  # no such mission (foreign key)
+        insert_batch(db, "telemetry", [_state(mission_id + 1000, "uav0", 1)])
+    db.rollback()
+    if db.get_bind().dialect.name == "postgresql":  # SQLite has no length limit
+        with pytest.raises(DataError):  # refused by COPY into the staging table
+            insert_batch(db, "telemetry", [_state(mission_id, "u" * 100, 1)])
+        db.rollback()
+    assert insert_batch(db, "telemetry", [_state(mission_id, "uav0", 1)]) == 1  # still usable
+    db.commit()
