@@ -26,7 +26,15 @@ def normalize_url(url: str | URL) -> URL:
     return parsed
 
 
-_json_encoder = msgspec.json.Encoder()
+def _enc_hook(value: Any) -> Any:
+    # numpy scalars and arrays (result documents); json.dumps took float64 as a float
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist):
+        return tolist()
+    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
+
+
+_json_encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
 _json_decoder = msgspec.json.Decoder()
 
 
