@@ -119,3 +119,40 @@ def test_link_components_and_connected_fraction() -> None:
     assert connected_fraction(tr, 200.0) == 0.5
     assert connected_fraction(tr, 200.0, pair=("a", "b")) == 1.0
     assert connected_fraction(tr, 200.0, pair=("a", "c")) == 0.5
+
+
+def test_cascade_of_a_bridge_heads_for_the_midpoint_and_designs_nothing() -> None:
+    from agents.agent.cascade import Cascade, StepInputs, settings_from_scenario
+    from agents.protocol.messages import Odometry
+
+    doc = {"name": "b", "domain": {"x": [-300, 300], "y": [-300, 300], "z": [0, 50]},
+           "duration": 10, "initial_estimate": {"Q": 700, "Kx": 20, "x0": 40, "y0": 25,
+                                                "z0": 1e-12, "t0": -70},
+           "vehicles": [{"id": "s1", "kind": "quadrotor", "start": [-100, 0, 10]},
+                        {"id": "s2", "kind": "quadrotor", "start": [100, 0, 10]},
+                        {"id": "r", "kind": "quadrotor", "start": [0, -80, 10],
+                         "role": "bridge", "connect": ["s1", "s2"]}],
+           "objectives": {"waypoints": True, "checkpoints": False},
+           "mpc": {"horizon": 5, "time_limit": 0.2}, "comm": {"range": 150}}
+    sc = parse_scenario(doc)
+    settings = settings_from_scenario(sc, "r")
+    assert settings.bridge is not None and not settings.waypoints and not settings.checkpoints
+    assert settings_from_scenario(sc, "s1").bridge is None
+    c = Cascade(settings)
+    # s2 is heard moving on, with a designed sequence whose last waypoint is (100, 60, 20)
+    wp = Waypoints(vehicle="s2", seq=0, t_s=0.0, points=[(100.0, 40.0, 20.0, 4.0),
+                                                         (100.0, 60.0, 20.0, 8.0)])
+    heard: list[State | Waypoints] = [st("s1", 0.0, (-100.0, 0.0, 10.0)),
+                                      st("s2", 0.0, (100.0, 0.0, 10.0)), wp]
+    acts = c.step(0.0, StepInputs(state=Odometry(vehicle="r", seq=0, t_s=0.0,
+                                                 pos_enu_m=(0.0, -80.0, 10.0),
+                                                 vel_enu_m_s=(0.0, 0.0, 0.0)),
+                                  received=heard))
+    assert not any(isinstance(m, Waypoints) for m in acts.publish)
+    assert c.waypoints is None
+    v = np.asarray(acts.command.vel_enu_m_s)
+    goal = np.array([0.0, 30.0, 15.0])  # midpoint of (-100, 0, 10) and (100, 60, 20)
+    # 110 m north and 5 m up to go: full acceleration (u_max 3 m/s^2, dt 1 s) towards it
+    # (x is free: the linearized distance is flat across the path's first metres)
+    assert v[1] == pytest.approx(3.0, abs=0.05) and v[2] > 0.0
+    assert goal[1] > 0.0
