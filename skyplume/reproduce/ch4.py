@@ -115,7 +115,7 @@ def _summarize(data: dict[str, Any]) -> dict[str, Any]:
         summary[variant] = {
             "times": t.tolist(),
             "runs": len(curves),
-            "seeds": [c["seed"] for c in curves],
+            "seeds": [c.get("seed") for c in curves],
             "rmse_mean": np.nanmean(r, axis=0).tolist(),
             "rmse_sd": _sd(r, axis=0).tolist(),
             "rmse_min": np.nanmin(r, axis=0).tolist(),
