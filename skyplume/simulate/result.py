@@ -11,6 +11,13 @@ Series (``times``, ``rmse``, ``theta_hat``, ``crlb_rmse``, ``penalty_max``,
 dt). ``theta_hat`` at a tick is the latest estimate of the live vehicle holding
 the most measurements (ties: first id) -- with full sharing every agent holds
 the same data; ``rmse_per_vehicle`` has each agent's own curve.
+
+``crlb_rmse`` is ``sqrt(tr M(theta_true)^-1 / 6)`` of the readings taken up to
+each tick (agents.design.sequential.crlb_rmse): the RMSE an efficient unbiased
+estimator reaches *on average over noise realizations*. It is not a floor for
+one run: the RMSE of a single run is one draw, dominated by the Q error, and
+lies below it in most runs (docs/numerics.md, "RMSE of one run vs the
+Cramer-Rao RMSE").
 """
 
 from __future__ import annotations
@@ -279,7 +286,7 @@ def plot_summary(doc: Mapping[str, Any], path: Path) -> Path:
     if r.size:
         ax[1].semilogy(t, r, label="RMSE")
     if c.size:
-        ax[1].semilogy(t, c, "--", label="Cramer-Rao RMSE")
+        ax[1].semilogy(t, c, "--", label="Cramer-Rao RMSE (mean over noise)")
     ax[1].set_xlabel("t [s]")
     ax[1].set_title("parameter RMSE")
     ax[1].legend()
