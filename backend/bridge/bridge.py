@@ -55,6 +55,7 @@ from typing import Any, Protocol
 
 import msgspec
 import zenoh
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from agents.agent.mission import serve_mission
@@ -95,7 +96,7 @@ from backend.core.config import Settings
 from backend.core.ports import Command as CommandName
 from backend.core.ports import PublishedCheckpoints, SupervisorError
 from backend.db.ingest import insert_batch, sequence_gaps
-from backend.models import EventKind, utcnow
+from backend.models import STREAMS, Event, EventKind, utcnow
 
 log = logging.getLogger(__name__)
 
@@ -594,16 +595,25 @@ class ZenohBridge:
             tail: include everything after the last stored seq (``(last + 1, None)``;
                 after a restart, when the agent has published what we never heard).
         """
+        table = Event.__table__ if stream == "events" else STREAMS[stream].__table__
+        seq = table.c.seq
         with self._factory() as db:
-            s = sequence_gaps(db, stream, mission_id, vehicle_id)
-        if s.first is None or s.last is None:
-            return [(0, None)] if tail else []
+            # count/min/max ride the (mission, vehicle, seq) index; the window query
+            # that lists the holes runs only when the count says there are some
+            count, first, last = db.execute(
+                select(func.count(seq), func.min(seq), func.max(seq)).where(
+                    table.c.mission_id == mission_id, table.c.vehicle_id == vehicle_id)
+            ).one()
+            if not count:
+                return [(0, None)] if tail else []
+            gaps = (sequence_gaps(db, stream, mission_id, vehicle_id).gaps
+                    if count != last - first + 1 else ())
         out: list[SeqRange] = []
-        if s.first > 0:
-            out.append((0, s.first - 1))
-        out.extend(s.gaps)
+        if first > 0:
+            out.append((0, first - 1))
+        out.extend(gaps)
         if tail:
-            out.append((s.last + 1, None))
+            out.append((last + 1, None))
         return out
 
     def backfill(self, mission_id: int, *, only_if_gaps: bool = False,
@@ -690,6 +700,8 @@ class ZenohBridge:
             if oldest is not None and oldest > seq:  # evicted from the bounded history
                 end = oldest - 1 if seq_to is None else min(seq_to, oldest - 1)
                 gone += end - seq + 1
+            elif oldest is None and seq_to is not None:  # holds nothing (a new process)
+                gone += seq_to - seq + 1
             items = [m for m in rep.items if m.vehicle == vid]
             if items:
                 rows = [row_of(kind, m) | {"mission_id": link.mission_id} for m in items]

@@ -291,6 +291,7 @@ def test_backfill_fills_the_holes_of_every_stream_from_the_agents_history(
     assert stored == (6 - 3) + (40 - 4) + (6 - 2) + (3 - 1) + (50 - 1) + (4 - 1) + 3
     assert {r.kind for r in asked} == set(own)
     assert [r.have for r in asked if r.seq_from is None] == [{"uav0": 5, "uav1": -1}]
+    assert bridge.writer.flush()  # the backfill event goes through the writer
     with make_session_factory(engine)() as db:
         for table, n, first in (("measurements", 6, 0), ("telemetry", 40, 10),
                                 ("estimates", 6, 0), ("designs", 3, 0), ("penalties", 50, 0),
