@@ -202,20 +202,19 @@ def connected_fraction(trajectories: Mapping[str, Sequence[Sequence[float]]], ra
 
     Args:
         trajectories: vehicle -> ``[t, x, y, z]`` rows (the result document's
-            ``trajectories``); a time counts where every vehicle has a sample.
+            ``trajectories``); at each sampled time the vehicles with a sample
+            then form the graph (a lost vehicle drops out).
         range_m: communication range d_com [m].
         pair: two vehicles that must be in one component (default: everyone
-            in a single component).
+            present in a single component).
     """
     rows = {v: {float(r[0]): r[1:4] for r in tr} for v, tr in trajectories.items()}
-    if not rows:
-        return math.nan
-    times = sorted(set.intersection(*(set(r) for r in rows.values())))
+    times = sorted(set().union(*(set(r) for r in rows.values()))) if rows else []
     if not times:
         return math.nan
     ok = 0
     for t in times:
-        comps = link_components({v: r[t] for v, r in rows.items()}, range_m)
+        comps = link_components({v: r[t] for v, r in rows.items() if t in r}, range_m)
         if pair is None:
             ok += len(comps) == 1
         else:

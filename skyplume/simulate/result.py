@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.agent.bridge import connected_fraction
 from agents.agent.cascade import penalty_step
 from agents.design.sequential import crlb_rmse, rmse
 from agents.model.puff import PuffConstants
@@ -227,6 +228,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     step_s = [x for r in col.reports.values() for x in r.step_s]
     step_cpu_s = [x for r in col.reports.values() for x in r.step_cpu_s]
     duration = times[-1] - times[0] if len(times) > 1 else 0.0
+    trajectories = {v: [[t, *positions[v][t]] for t in times if t in positions[v]] for v in vids}
     first_visit: dict[str, tuple[float, str]] = {}
     for t, v, c in visits:
         first_visit.setdefault(c, (t, v))
@@ -245,8 +247,10 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
         "solve_time": {"mpc": _stats(mpc_s), "design": _stats(design_s)},
         "agent_step": _stats(step_s),
         "agent_step_cpu": _stats(step_cpu_s),
-        "trajectories": {v: [[t, *positions[v][t]] for t in times if t in positions[v]]
-                         for v in vids},
+        "trajectories": trajectories,
+        # fraction of ticks at which the true link graph (distance <= comm.range,
+        # multi-hop) connects every vehicle flying then
+        "linked_fraction": _finite(connected_fraction(trajectories, float(scenario.comm.range))),
         "realtime_factor": _finite(duration / col.wall_s) if col.wall_s > 0 else None,
         "wall_s": _finite(col.wall_s),
         "vehicles_lost": dict(sorted(col.lost.items())),

@@ -48,7 +48,7 @@ def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(tmp_path:
     assert with_role["collisions"] == 0
     assert {v for _t, v, _c in with_role["visits"]} <= {"a", "b"}  # the relay patrols nothing
     # a-r-b is a chain the whole mission; without the role the third vehicle patrols too
-    assert linked[True] == 1.0
+    assert linked[True] == 1.0 and with_role["linked_fraction"] == 1.0
     assert linked[False] < 0.6
     end = {v: tr[-1] for v, tr in with_role["trajectories"].items()}
     assert abs(end["r"][1]) < 15.0  # holding the midpoint between the sensors (x = 0)

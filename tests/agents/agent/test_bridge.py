@@ -156,3 +156,12 @@ def test_cascade_of_a_bridge_heads_for_the_midpoint_and_designs_nothing() -> Non
     # (x is free: the linearized distance is flat across the path's first metres)
     assert v[1] == pytest.approx(3.0, abs=0.05) and v[2] > 0.0
     assert goal[1] > 0.0
+
+
+def test_connected_fraction_drops_lost_vehicles() -> None:
+    # c is lost after t = 0: a and b alone are one component at t = 1
+    tr = {"a": [[0, 0, 0, 0], [1, 0, 0, 0]], "b": [[0, 150, 0, 0], [1, 150, 0, 0]],
+          "c": [[0, 900, 0, 0]]}
+    assert connected_fraction(tr, 200.0) == 0.5
+    assert connected_fraction(tr, 200.0, pair=("a", "c")) == 0.0
+    assert np.isnan(connected_fraction({}, 200.0))
