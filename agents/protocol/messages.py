@@ -498,6 +498,8 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
         step_s: wall time of every whole cascade step (incl. design) [s].
         step_cpu_s: CPU time of the agent's main thread in every step [s]
             (independent of how many processes share the cores).
+        tick_cpu_s: CPU time of the whole agent process (zenoh threads
+            included) from one tick's ack to the next, per tick [s].
         mpc_status: controller status -> count.
         events: event kind -> count.
         n_measurements: measurements held at the end (own and teammates').
@@ -518,6 +520,7 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
     n_measurements: int
     theta_hat: tuple[float, float, float, float, float, float]
     done: bool = False
+    tick_cpu_s: list[float] = []
 
 
 Message = (
