@@ -183,7 +183,28 @@ def plan_visits(
     options: list[list[tuple[tuple[int, int], ...]]] | None = None,
     max_combinations: int = 20000,
 ) -> VisitPlan:
-    """Best combination of per-vehicle visit sequences under the exact J3 + J4.
+    """Best combination of per-vehicle visit sequences under the exact J3 + J4
+    (the first of :func:`ranked_visit_plans`)."""
+    return ranked_visit_plans(arrival, p0, growth, horizon=horizon, q3=q3, q4=q4,
+                              separable_cost=separable_cost, options=options,
+                              max_combinations=max_combinations, n_best=1)[0]
+
+
+def ranked_visit_plans(
+    arrival: IntArray,
+    p0: ArrayLike,
+    growth: ArrayLike,
+    *,
+    horizon: int,
+    q3: float,
+    q4: float,
+    separable_cost: list[dict[tuple[tuple[int, int], ...], float]] | None = None,
+    options: list[list[tuple[tuple[int, int], ...]]] | None = None,
+    max_combinations: int = 20000,
+    n_best: int = 1,
+) -> list[VisitPlan]:
+    """The ``n_best`` best combinations of per-vehicle visit sequences under the
+    exact J3 + J4, best first (ties: first in enumeration order).
 
     Args:
         arrival: earliest arrival steps, shape ``(V, C)`` (:func:`earliest_arrivals`).
@@ -195,11 +216,15 @@ def plan_visits(
         options: per-vehicle candidate sequences; default: none or one visit at
             the earliest arrival.
         max_combinations: above this many combinations the vehicles are
-            optimized one at a time (coordinate descent) instead of jointly.
+            optimized one at a time (coordinate descent) instead of jointly
+            (and only the best is returned).
+        n_best: how many plans to return.
 
     Returns:
-        The best :class:`VisitPlan`.
+        Up to ``n_best`` :class:`VisitPlan`, best first.
     """
+    if n_best < 1:
+        raise ValueError(f"n_best must be >= 1, got {n_best}")
     n_v, n_c = arrival.shape
     k1 = horizon + 1
     if options is None:
@@ -228,7 +253,7 @@ def plan_visits(
 
     n_comb = int(np.prod([len(o) for o in options], dtype=np.int64)) if n_v else 1
     if n_c == 0 or n_v == 0:
-        return VisitPlan(tuple(() for _ in range(n_v)), np.zeros((n_c, k1), dtype=bool), 0.0)
+        return [VisitPlan(tuple(() for _ in range(n_v)), np.zeros((n_c, k1), dtype=bool), 0.0)]
     if n_comb <= max_combinations:
         combos = np.array(list(itertools.product(*[range(len(o)) for o in options])),
                           dtype=np.int64)  # (n_comb, V)
@@ -238,10 +263,9 @@ def plan_visits(
             vis |= masks[v][combos[:, v]]
             add += extra[v][combos[:, v]]
         cost = score(vis, add)
-        best = int(np.argmin(cost))
-        choice = combos[best]
-        return VisitPlan(tuple(options[v][int(choice[v])] for v in range(n_v)), vis[best],
-                         float(cost[best]))
+        order = np.argsort(cost, kind="stable")[:n_best]
+        return [VisitPlan(tuple(options[v][int(combos[j, v])] for v in range(n_v)), vis[j],
+                          float(cost[j])) for j in order]
     # coordinate descent from "nobody visits"
     choice = np.zeros(n_v, dtype=np.int64)
     best_cost = math.inf
@@ -265,7 +289,7 @@ def plan_visits(
     vis = np.zeros((n_c, k1), dtype=bool)
     for v in range(n_v):
         vis |= masks[v][choice[v]]
-    return VisitPlan(tuple(options[v][int(choice[v])] for v in range(n_v)), vis, best_cost)
+    return [VisitPlan(tuple(options[v][int(choice[v])] for v in range(n_v)), vis, best_cost)]
 
 
 def brake_path(pos0_m: ArrayLike, vel0_m_s: ArrayLike, *, horizon: int, dt_s: float,

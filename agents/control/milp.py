@@ -27,7 +27,7 @@ the ``R`` expressions.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -658,6 +658,7 @@ class Milp:
         relax: bool = False,
         options: Mapping[str, bool | int | float | str] | None = None,
         work_limit_checks: int | None = None,
+        interrupt: Callable[[], bool] | None = None,
     ) -> MilpResult:
         """Solve with HiGHS; never raises for solver failures (status ``error``).
 
@@ -680,6 +681,10 @@ class Milp:
                 rounds, nodes, ...), so that where it stops does not depend on
                 the machine's speed. ``None``: no such limit. (``mip_max_nodes``
                 does not bound the root node, where small MILPs spend their time.)
+            interrupt: optional predicate polled at the same MIP limit checks;
+                HiGHS stops (status ``feasible``/``no_solution``) once it returns
+                True -- e.g. a CPU-time budget, which HiGHS' wall-clock
+                ``time_limit`` cannot express on a shared machine.
 
         Returns:
             A :class:`MilpResult`.
@@ -710,8 +715,9 @@ class Milp:
                     raise ValueError("partial_start: idx and values differ in size")
                 if h.setSolution(int(pidx.size), pidx, pval) == highspy.HighsStatus.kError:
                     logger.debug("HiGHS rejected the partial MIP start")
-            if work_limit_checks is not None and not relax:
-                _interrupt_after(h, int(work_limit_checks))
+            if (work_limit_checks is not None or interrupt is not None) and not relax:
+                _interrupt_after(h, None if work_limit_checks is None else int(work_limit_checks),
+                                 interrupt)
             h.run()
         except Exception as exc:  # noqa: BLE001 - a solver failure must not reach the loop
             logger.warning("MILP solve failed: %s", exc)
@@ -719,15 +725,18 @@ class Milp:
         return _result(h, self._ncols)
 
 
-def _interrupt_after(h: Any, checks: int) -> None:
-    """Make HiGHS stop at its ``checks``-th MIP limit check (status: interrupted)."""
-    if checks < 1:
+def _interrupt_after(h: Any, checks: int | None,
+                     interrupt: Callable[[], bool] | None = None) -> None:
+    """Make HiGHS stop at its ``checks``-th MIP limit check, or at the first
+    check where ``interrupt()`` is true (status: interrupted)."""
+    if checks is not None and checks < 1:
         raise ValueError(f"work_limit_checks must be >= 1, got {checks}")
     count = [0]
 
     def callback(_type: Any, _msg: str, _out: Any, data_in: Any, _user: Any) -> None:
         count[0] += 1
-        if count[0] >= checks and data_in is not None:
+        if data_in is not None and ((checks is not None and count[0] >= checks)
+                                    or (interrupt is not None and interrupt())):
             data_in.user_interrupt = True
 
     h.setCallback(callback, None)

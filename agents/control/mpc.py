@@ -58,13 +58,14 @@ from agents.control.heuristic import (
     earliest_arrivals,
     guess_path,
     penalty_rollout,
-    plan_visits,
+    ranked_visit_plans,
     visit_options,
 )
 from agents.control.milp import Milp, MilpResult
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
 from agents.control.terms.collision import (
+    ROBUST_TERM,
     PairSeparation,
     add_collision_avoidance,
     add_first_step_robustness,
@@ -138,7 +139,18 @@ class MpcSettings:
         safety_filter: double integrators: a plan whose first move is not
             ``d_col + collision_margin`` clear of everything the teammates can
             reach within the step (:func:`first_step_clearance`) is replaced
-            by the :func:`cooperative_fallback` (status ``fallback``).
+            by the :func:`cooperative_fallback` (status ``fallback``); so is a
+            plan (heuristic start or HiGHS') that pays more than
+            ``robust_slack_tol_m`` of the first-step robustness slack
+            (:func:`robustness_slack_m`).
+        robust_slack_tol_m: largest first-step robustness slack [m] a plan may
+            pay and still be applied when ``safety_filter`` is on.
+        heuristic_candidates: how many of the best visit plans (by the
+            heuristic's score, :func:`~agents.control.heuristic.ranked_visit_plans`)
+            are completed by LPs; the one with the lowest true MILP objective
+            is the MIP start.
+        heuristic_share: further candidates are only completed while less
+            than this fraction of ``time_limit_s`` is spent.
     """
 
     dt_s: float = 1.0
@@ -175,6 +187,9 @@ class MpcSettings:
     domain_ub_m: tuple[float, float, float] | None = None
     mip_work_checks: int | None = None
     safety_filter: bool = True
+    robust_slack_tol_m: float = 0.01
+    heuristic_candidates: int = 1
+    heuristic_share: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
@@ -189,6 +204,12 @@ class MpcSettings:
             raise ValueError(f"mip_work_checks must be >= 1 or None, got {self.mip_work_checks}")
         if self.collision not in ("hard", "soft", "off"):
             raise ValueError(f"collision must be hard/soft/off, got {self.collision!r}")
+        if self.heuristic_candidates < 1:
+            raise ValueError(f"heuristic_candidates must be >= 1, got {self.heuristic_candidates}")
+        if not 0.0 <= self.heuristic_share <= 1.0:
+            raise ValueError(f"heuristic_share must be in [0, 1], got {self.heuristic_share}")
+        if not self.robust_slack_tol_m >= 0:
+            raise ValueError(f"robust_slack_tol_m must be >= 0, got {self.robust_slack_tol_m}")
         if not self.collision_margin_m >= 0:
             raise ValueError(f"collision_margin_m must be >= 0, got {self.collision_margin_m}")
         if not self.d_check_m > self.visit_margin_m >= 0:
@@ -393,6 +414,18 @@ def _teammate_box(tm: VehicleView, t: FloatArray) -> tuple[FloatArray, FloatArra
     c = x[None, :dim] + t[:, None] * x[None, dim:2 * dim]
     hw = 0.5 * t[:, None] ** 2 * tm.model.spec.u_max[None, :]
     return c, hw
+
+
+def robustness_slack_m(prob: SubsystemProblem, x: ArrayLike) -> float:
+    """Largest first-step robustness slack [m] (box or coasting condition of
+    :func:`~agents.control.terms.collision.add_first_step_robustness`) paid by
+    the column vector ``x``; 0 when the problem has no such term."""
+    rec = prob.terms.get(ROBUST_TERM)
+    if rec is None or not rec.idx:
+        return 0.0
+    xv = np.asarray(x, dtype=float)
+    cols = np.concatenate(rec.idx)
+    return float(np.max(xv[cols], initial=0.0))
 
 
 def first_step_clearance(model: VehicleModel, state: ArrayLike, control: ArrayLike,
@@ -710,6 +743,10 @@ class _RateLimitedLog:
 
 
 # --------------------------------------------------------------- controller
+_WALL_GUARD = 20.0
+"""Wall-clock guard of HiGHS runs, as a multiple of the budget, when the
+controller stops HiGHS on its own (CPU) clock."""
+
 @dataclass
 class _Previous:
     """The last applied plan, for the shifted warm start."""
@@ -729,12 +766,21 @@ class MpcController:
     Args:
         settings: the options.
         clock: monotonic clock [s] for the compute budget (injected for tests).
+        solver_on_clock: HiGHS' MIP runs stop on ``clock`` (polled at its MIP
+            limit checks) rather than on their own wall-clock limit, which
+            becomes a guard ``_WALL_GUARD`` times longer, as do the LP limits.
+            For a CPU-time ``clock`` (``time.process_time``) on a machine
+            shared with other jobs: the budget then means the compute a
+            dedicated core would spend, whatever the load.
     """
 
     def __init__(self, settings: MpcSettings, *,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter,
+                 solver_on_clock: bool = False) -> None:
         self.settings = settings
         self._clock = clock
+        self._solver_on_clock = bool(solver_on_clock)
+        self._lp_limit_s = settings.lp_time_limit_s * (_WALL_GUARD if solver_on_clock else 1.0)
         # warm the caches of the geometry (scipy half-space intersection) now,
         # not inside the first control step's time budget
         lower_factor(3, settings.n_d)
@@ -797,6 +843,9 @@ class MpcController:
                 # fixed-wings: simulated manoeuvres (hold heading, climb, turn)
                 start = self._maneuver_start(prob, team, cpv, sep)
                 start_visits = {}
+            if (start is not None and st.safety_filter
+                    and robustness_slack_m(prob, start) > st.robust_slack_tol_m):
+                start = self._repair_start(prob, start, t0)
         except Exception as exc:  # noqa: BLE001
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
@@ -813,8 +862,21 @@ class MpcController:
                              math.inf, 0.0, 0, "no time left to improve the heuristic start")
         else:
             limit = max(remaining, st.min_solve_s)
-            res = prob.solve(time_limit_s=limit, mip_rel_gap=st.mip_rel_gap, mip_start=start,
-                             threads=st.threads, work_limit_checks=st.mip_work_checks)
+            stop = None
+            wall_limit = limit
+            if self._solver_on_clock:
+                # HiGHS' own limit is wall-clock: stop it on the budget clock
+                # instead, with the wall limit only as a guard
+                deadline = t_solve + limit
+                clock = self._clock
+
+                def stop() -> bool:
+                    return clock() >= deadline
+
+                wall_limit = limit * _WALL_GUARD
+            res = prob.solve(time_limit_s=wall_limit, mip_rel_gap=st.mip_rel_gap,
+                             mip_start=start, threads=st.threads,
+                             work_limit_checks=st.mip_work_checks, interrupt=stop)
             if res.status != "optimal":
                 self._overrun.append(self._clock() - t_solve - limit)
         t_end = self._clock()
@@ -838,6 +900,19 @@ class MpcController:
                            res.status, res.message)
             return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
                                   res=res, prob=prob, team=team, everyone=teammates)
+        if st.safety_filter and st.collision != "off" and len(team) > 1:
+            # a plan that pays the first-step robustness slack is not safe
+            # against every teammate behaviour over the step, or leaves the pair
+            # on a collision course at the next instant (seen in the 4-vehicle
+            # patrol: such a heuristic start applied unimproved, 7 m apart and
+            # closing at ~15 m/s, then 0.5 m): the separating planes instead
+            paid = robustness_slack_m(prob, x)
+            if paid > st.robust_slack_tol_m:
+                self._log.warn("robust", "MPC for %s: plan pays %.2f m first-step robustness "
+                               "slack; separating planes", own.vehicle_id, paid)
+                return self._fallback(own, ids, f"plan pays {paid:.2f} m robustness slack",
+                                      t0, t_build, res=res, prob=prob, team=team,
+                                      everyone=teammates)
         if (st.safety_filter and st.collision != "off" and len(team) > 1
                 and isinstance(own.model, DoubleIntegrator)):
             # the plan's first move must be clear of everything the teammates
@@ -944,30 +1019,40 @@ class MpcController:
         # the team, solving the same subsystem with itself first, breaks ties
         # the same way and their plans agree
         perm = sorted(range(n_v), key=lambda v: team[v].vehicle_id)
-        plan_p = plan_visits(arrival[perm], p0, cpv.growth, horizon=n, q3=st.q3, q4=st.q4,
-                             separable_cost=[sep_cost[v] for v in perm],
-                             options=[options[v] for v in perm])
+        ranked = ranked_visit_plans(arrival[perm], p0, cpv.growth, horizon=n, q3=st.q3,
+                                    q4=st.q4, separable_cost=[sep_cost[v] for v in perm],
+                                    options=[options[v] for v in perm],
+                                    n_best=st.heuristic_candidates)
         inv = np.argsort(perm)
-        plan = VisitPlan(tuple(plan_p.visits[int(inv[v])] for v in range(n_v)),
-                         plan_p.visited, plan_p.cost)
-        p_end = penalty_rollout(p0, cpv.growth, plan.visited)[:, -1]
-        attempts = [plan.visits]
-        if any(len(s) > 1 for s in plan.visits):
-            # a second visit the LPs cannot confirm: retry with first visits only
-            attempts.append(tuple(s[:1] for s in plan.visits))
         x: FloatArray | None = None
-        used = plan.visits
-        for visits in attempts:
-            x, guess = self._separate_start(prob, team, cpv, sep, visits, p_end, cp_pos, is_di)
-            if x is None and self._clock() - t0 < 0.5 * st.time_limit_s:
-                g_paths = guess if guess is not None else [
-                    paths[v][visits[v]] if visits[v] in paths[v] else paths[v][()]
-                    for v in range(n_v)]
-                fixed = self._fix_binaries(prob, cpv, sep, visits, g_paths)
-                x = self._complete_lp(prob, fixed, t0)
-            if x is not None:
-                used = visits
-                break
+        best_obj = math.inf
+        used: tuple[tuple[tuple[int, int], ...], ...] = tuple(() for _ in range(n_v))
+        for rank, plan_p in enumerate(ranked):
+            if x is not None and self._clock() - t0 >= st.heuristic_share * st.time_limit_s:
+                break  # more candidates would eat HiGHS' share of the budget
+            plan = VisitPlan(tuple(plan_p.visits[int(inv[v])] for v in range(n_v)),
+                             plan_p.visited, plan_p.cost)
+            p_end = penalty_rollout(p0, cpv.growth, plan.visited)[:, -1]
+            attempts = [plan.visits]
+            if rank == 0 and any(len(sq) > 1 for sq in plan.visits):
+                # a second visit the LPs cannot confirm: retry with first visits only
+                attempts.append(tuple(sq[:1] for sq in plan.visits))
+            for visits in attempts:
+                xc, guess = self._separate_start(prob, team, cpv, sep, visits, p_end, cp_pos,
+                                                 is_di)
+                if (xc is None and rank == 0
+                        and self._clock() - t0 < 0.5 * st.time_limit_s):
+                    g_paths = guess if guess is not None else [
+                        paths[v][visits[v]] if visits[v] in paths[v] else paths[v][()]
+                        for v in range(n_v)]
+                    fixed = self._fix_binaries(prob, cpv, sep, visits, g_paths)
+                    xc = self._complete_lp(prob, fixed, t0)
+                if xc is not None:
+                    # candidates are compared by the true objective of the MILP
+                    obj = float(prob.milp.objective_value(xc))
+                    if obj < best_obj - 1e-9 * max(1.0, abs(obj)):
+                        x, best_obj, used = xc, obj, visits
+                    break
         vis = {team[v].vehicle_id: [(int(cpv.active[c]), k) for c, k in used[v]]
                for v in range(n_v)}
         return x, vis
@@ -1006,7 +1091,7 @@ class MpcController:
                               waypoint_weight=st.q1 / max(st.q2, 1e-9),
                               horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
                               domain=(st.domain_lb_m, st.domain_ub_m),
-                              threads=st.threads, time_limit_s=st.lp_time_limit_s,
+                              threads=st.threads, time_limit_s=self._lp_limit_s,
                               full_vehicles=prob.vehicles)
         if lp is None:
             return None, None
@@ -1055,7 +1140,7 @@ class MpcController:
         # trajectories come from LPs with the same bounds; clip round-off only
         vals_f = np.clip(vals_f, lb, ub)
         x = solve_fixed_lp(prob.milp, cols, vals_f, integer_cols=integ,
-                           time_limit_s=st.lp_time_limit_s, threads=st.threads)
+                           time_limit_s=self._lp_limit_s, threads=st.threads)
         return x, positions
 
     def _maneuver_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
@@ -1165,7 +1250,7 @@ class MpcController:
                 return None  # integer columns of other terms: cannot set them
             vals = np.fromiter(fixed.values(), dtype=float, count=len(fixed))
             x = solve_fixed_lp(milp, cols, vals, integer_cols=integ,
-                               time_limit_s=st.lp_time_limit_s, threads=st.threads)
+                               time_limit_s=self._lp_limit_s, threads=st.threads)
             if x is not None:
                 return x
         return None
@@ -1213,6 +1298,21 @@ class MpcController:
         # any other integer column (extra terms, fixed-wing partitions): not fixed
         return fixed
 
+    def _repair_start(self, prob: SubsystemProblem, start: FloatArray,
+                      t0: float) -> FloatArray:
+        """A start that pays first-step robustness slack (its trajectories were
+        planned without those rows): keep its binaries, free the trajectories
+        and re-solve the LP, which then trades the slack (``robust_weight`` per
+        metre) against the other terms. If the slack stays above
+        ``robust_slack_tol_m``, the cheaper of both is returned: HiGHS still
+        starts from it and may find a plan that pays none; if not, the safety
+        filter rejects the plan."""
+        integ = np.flatnonzero(prob.milp.is_integer(np.arange(prob.milp.num_cols)))
+        x = self._complete_lp(prob, dict(zip(integ.tolist(), start[integ].tolist())), t0)
+        if x is None or prob.milp.objective_value(x) > prob.milp.objective_value(start):
+            return start
+        return x
+
     def _complete_lp(self, prob: SubsystemProblem, fixed: dict[int, float],
                      t0: float) -> FloatArray | None:
         """Solve the LP with the integer columns in ``fixed`` fixed; ``None`` if it fails."""
@@ -1226,7 +1326,7 @@ class MpcController:
         lb, ub = milp.bounds(cols)
         vals = np.clip(vals, lb, ub)
         return solve_fixed_lp(milp, cols, vals, integer_cols=integ,
-                              time_limit_s=st.lp_time_limit_s, threads=st.threads)
+                              time_limit_s=self._lp_limit_s, threads=st.threads)
 
     # --------------------------------------------------------------- results
     def _command(self, own: VehicleView, team: Sequence[VehicleView], prob: SubsystemProblem,
@@ -1334,7 +1434,7 @@ class MpcController:
                     own, list(everyone) or mates, dt_s=st.dt_s, horizon=st.horizon,
                     n_d=st.n_d, d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
                     domain=(st.domain_lb_m, st.domain_ub_m),
-                    time_limit_s=st.lp_time_limit_s, threads=st.threads)
+                    time_limit_s=self._lp_limit_s, threads=st.threads)
             except Exception as exc:  # noqa: BLE001 - fall through to braking/evasion
                 self._log.warn("coop", "MPC for %s: cooperative fallback failed: %s",
                                own.vehicle_id, exc)

@@ -73,6 +73,8 @@ def _table41(n_vehicles: int, steps: int) -> dict[str, Any]:
     out = _command_stats(cmds)
     out["time_limit_s"] = st.time_limit_s
     out["min_separation_m"] = res.min_separation_m
+    out["step_cpu_time"] = timing_stats(res.step_cpu_times_s)
+    out["no_command_steps"] = res.no_command_steps
     out["steps"] = steps
     return out
 
@@ -162,7 +164,10 @@ def _patrol_quality(seeds: int, duration_s: float) -> dict[str, Any]:
         "duration_s": duration_s,
         "min_separation_m": min(r.min_separation_m for r in runs),
         "no_command_steps": sum(r.no_command_steps for r in runs),
+        "fallback_steps": sum(n for r in runs for key, n in r.statuses.items()
+                              if key.startswith("fallback/")),
         "step_time": timing_stats([t for r in runs for t in r.step_times_s]),
+        "step_cpu_time": timing_stats([t for r in runs for t in r.step_cpu_times_s]),
     }
 
 

@@ -18,6 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="base random seed")
     p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (patrol)")
     p.add_argument("--seeds", type=int, default=None, help="number of plant-noise seeds (patrol)")
+    p.add_argument("--budget-clock", choices=("wall", "cpu"), default="wall",
+                   help="clock of the MPC time budget (patrol): wall, or this process' CPU "
+                        "time on a machine shared with other jobs")
     p.add_argument("--out", type=Path, default=Path("docs/results"), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 

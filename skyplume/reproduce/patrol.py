@@ -14,10 +14,18 @@ any vehicle is reset to 0, every other one grows by ``priority * dp``.
 
 Outputs (``patrol.json`` / ``patrol_<n>uav.json`` and a PNG):
 ``avg_max_penalty`` / ``avg_mean_penalty`` (time averages over the run, one
-value per seed), ``min_separation`` [m], ``no_command_steps`` (controller
-calls that fell back to the safe brake command), ``step_time`` {median, p95,
-max} [s] of one controller call (model build + heuristic + solve), the
-time series of the first seed and its trajectories.
+value per seed), ``min_separation`` [m] (plant, sampled at every sub-step),
+``no_command_steps`` (controller calls that returned no usable command -- a
+missing or non-finite acceleration; the plant then gets zero input; 0 by
+construction: every call returns a plan or a fallback), ``fallback_steps``
+(calls whose command is a fallback: separating planes, evasive move or
+braking -- a command, counted apart), ``previous_plan_steps`` (calls that
+applied the previous plan's next move), ``step_time`` {median, p95, max} [s]
+wall time of one controller call (model build + heuristic + solve + any
+fallback), ``step_cpu_time`` the same in process CPU time
+(``time.process_time``, robust to other jobs on the machine), the load
+average during the run, the time series of the first seed and its
+trajectories.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -94,6 +103,7 @@ class PatrolResult:
     separation_m: FloatArray
     no_command_steps: int
     step_times_s: list[float]
+    step_cpu_times_s: list[float]
     trajectories_m: FloatArray  # (V, T + 1, 3)
     statuses: dict[str, int]
 
@@ -119,6 +129,7 @@ def run_patrol(
     waypoints_m: Sequence[Sequence[float]] | None = None,
     progress: Any = None,
     on_command: Any = None,
+    budget_clock: str = "wall",
 ) -> PatrolResult:
     """Run the Table 4.1 checkpoints-only patrol in closed loop.
 
@@ -135,6 +146,11 @@ def run_patrol(
         progress: optional callable ``progress(n_steps_done)``.
         on_command: optional callable ``on_command(command)`` for every
             controller output (benchmark statistics).
+        budget_clock: the clock the controllers share their time budget by:
+            ``"wall"`` (``time.perf_counter``, as on a vehicle) or ``"cpu"``
+            (``time.process_time``: the budget counts this process' CPU time,
+            HiGHS included, so that other jobs on a shared machine do not eat
+            into it; see ``MpcController(solver_on_clock=True)``).
     """
     if not 1 <= n_vehicles <= len(TABLE41_STARTS):
         raise ValueError(f"n_vehicles must be 1..{len(TABLE41_STARTS)}, got {n_vehicles}")
@@ -149,13 +165,18 @@ def run_patrol(
     cp_pos = cps.positions_m
     growth = st.delta_p * cps.priorities
     pen = cps.penalties.copy()
-    ctrls = [MpcController(st) for _ in ids]
+    if budget_clock not in ("wall", "cpu"):
+        raise ValueError(f"budget_clock must be 'wall' or 'cpu', got {budget_clock!r}")
+    clock = time.perf_counter if budget_clock == "wall" else time.process_time
+    ctrls = [MpcController(st, clock=clock, solver_on_clock=budget_clock == "cpu")
+             for _ in ids]
     traj = np.empty((n_vehicles, n_steps + 1, 3))
     traj[:, 0] = pos
     p_max = np.empty(n_steps)
     p_mean = np.empty(n_steps)
     sep_series = np.full(n_steps, np.inf)
     step_times: list[float] = []
+    cpu_times: list[float] = []
     statuses: dict[str, int] = {}
     no_cmd = 0
 
@@ -176,16 +197,19 @@ def run_patrol(
         known = Checkpoints.make(cp_pos, pen, priorities=cps.priorities)
         accel = np.zeros_like(pos)
         for i in range(n_vehicles):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             cmd = ctrls[i].step(views[i], views[:i] + views[i + 1:], known)
             step_times.append(time.perf_counter() - t0)
+            cpu_times.append(time.process_time() - c0)
             if on_command is not None:
                 on_command(cmd)
             key = f"{cmd.status}/{cmd.source}"
             statuses[key] = statuses.get(key, 0) + 1
-            if cmd.status == "fallback":
+            u = np.asarray(cmd.control, dtype=float)
+            if u.shape != (3,) or not np.all(np.isfinite(u)):
                 no_cmd += 1
-            accel[i] = cmd.control
+                u = np.zeros(3)
+            accel[i] = u
         pen = advance_penalties(pen, visited, growth=growth)
         # plant: exact double integrator, constant disturbance per control step
         acc = np.clip(accel, -U_MAX_M_S2, U_MAX_M_S2) + rng.normal(
@@ -204,6 +228,7 @@ def run_patrol(
         times_s=np.arange(n_steps, dtype=float) * dt, penalty_max=p_max, penalty_mean=p_mean,
         min_separation_m=float(sep_series.min()) if n_vehicles > 1 else float("inf"),
         separation_m=sep_series, no_command_steps=no_cmd, step_times_s=step_times,
+        step_cpu_times_s=cpu_times,
         trajectories_m=traj, statuses=statuses)
 
 
@@ -214,10 +239,16 @@ def _timing(samples: list[float]) -> dict[str, float]:
 
 
 def summarize(results: Sequence[PatrolResult], *, n_vehicles: int,
-              settings: MpcSettings) -> dict[str, Any]:
-    """The patrol.json document for a list of per-seed runs."""
+              settings: MpcSettings,
+              load_average: Sequence[float] | None = None) -> dict[str, Any]:
+    """The patrol.json document for a list of per-seed runs.
+
+    ``load_average``: the machine's 1-minute load average sampled during the
+    runs (e.g. at the start and end of each seed), recorded with the times.
+    """
     first = results[0]
     all_times = [t for r in results for t in r.step_times_s]
+    all_cpu = [t for r in results for t in r.step_cpu_times_s]
     statuses: dict[str, int] = {}
     for r in results:
         for key, n in r.statuses.items():
@@ -235,9 +266,27 @@ def summarize(results: Sequence[PatrolResult], *, n_vehicles: int,
         "min_separation": sep if np.isfinite(sep) else None,
         "d_col": settings.d_col_m,
         "no_command_steps": int(sum(r.no_command_steps for r in results)),
+        "fallback_steps": int(sum(n for key, n in statuses.items()
+                                  if key.startswith("fallback/"))),
+        "previous_plan_steps": int(sum(n for key, n in statuses.items()
+                                       if key.endswith("/previous"))),
         "controller_calls": len(all_times),
         "step_time": _timing(all_times),
+        "step_cpu_time": _timing(all_cpu),
+        "load_average": None if not load_average else {
+            "min": float(min(load_average)), "max": float(max(load_average)),
+            "mean": float(np.mean(load_average))},
         "statuses": statuses,
+        "fields": {
+            "no_command_steps": "controller calls without a usable command (missing or "
+                                "non-finite acceleration); 0 by construction",
+            "fallback_steps": "controller calls whose command is a fallback (separating "
+                              "planes / evasive / braking): a command, counted apart",
+            "previous_plan_steps": "controller calls that applied the previous plan's move",
+            "step_time": "wall time of one controller call [s]",
+            "step_cpu_time": "process CPU time of one controller call [s]",
+            "load_average": "1-minute load average sampled at each seed's start and end",
+        },
         "settings": {
             "time_limit_s": settings.time_limit_s, "horizon": settings.horizon,
             "n_d": settings.n_d, "d_check_m": settings.d_check_m, "max_subsystem":
@@ -310,6 +359,9 @@ def run(args: argparse.Namespace) -> list[Path]:
     if getattr(args, "runs", None) is not None:
         duration = int(args.runs) * settings.dt_s
     base = int(getattr(args, "seed", 0) or 0)
+    budget_clock = str(getattr(args, "budget_clock", None) or "wall")
+    if budget_clock not in ("wall", "cpu"):
+        raise CliError("--budget-clock must be wall or cpu")
     n_steps = int(round(duration / settings.dt_s))
     bar = None
     if not getattr(args, "no_progress", False):
@@ -317,15 +369,19 @@ def run(args: argparse.Namespace) -> list[Path]:
 
         bar = tqdm(total=n_steps * n_seeds, desc=f"patrol {n_v} uav", unit="step")
     results = []
+    loads: list[float] = []
     try:
         for s in range(n_seeds):
+            loads.append(os.getloadavg()[0])
             results.append(run_patrol(n_v, seed=base + s, settings=settings,
-                                      duration_s=duration,
+                                      duration_s=duration, budget_clock=budget_clock,
                                       progress=None if bar is None else bar.update))
+            loads.append(os.getloadavg()[0])
     finally:
         if bar is not None:
             bar.close()
-    doc = summarize(results, n_vehicles=n_v, settings=settings)
+    doc = summarize(results, n_vehicles=n_v, settings=settings, load_average=loads)
+    doc["budget_clock"] = budget_clock
     out: Path = args.out
     stem = "patrol" if n_v == 2 else f"patrol_{n_v}uav"
     json_path = out / f"{stem}.json"

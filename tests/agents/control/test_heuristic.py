@@ -13,6 +13,7 @@ from agents.control.heuristic import (
     penalty_rollout,
     penalty_scale,
     plan_visits,
+    ranked_visit_plans,
     visit_options,
 )
 
@@ -70,6 +71,29 @@ def test_two_vehicles_split_the_checkpoints() -> None:
     plan2 = plan_visits(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000, q4=2000,
                         max_combinations=1)
     assert {seq[0][0] for seq in plan2.visits if seq} == {0, 1}
+
+
+def test_ranked_plans_are_sorted_and_the_first_is_the_best() -> None:
+    lo, hi = _boxes([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    targets = np.array([[20.0, 0, 0], [-20.0, 0, 0]])
+    arr = earliest_arrivals(lo, hi, targets, 4.0)
+    ranked = ranked_visit_plans(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000,
+                                q4=2000, n_best=4)
+    assert len(ranked) == 4
+    costs = [p.cost for p in ranked]
+    assert costs == sorted(costs)
+    best = plan_visits(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000, q4=2000)
+    assert ranked[0].visits == best.visits and ranked[0].cost == best.cost
+    assert len({p.visits for p in ranked}) == 4  # distinct combinations
+    # the exact J3 + J4 of every returned plan is its cost (no separable term)
+    for p in ranked:
+        pen = penalty_rollout([10.0, 10.0], np.ones(2), p.visited)
+        assert np.isclose(checkpoint_cost(pen, p.visited, q3=2000, q4=2000,
+                                          p_scale=penalty_scale([10.0, 10.0], np.ones(2))),
+                          p.cost)
+    with pytest.raises(ValueError, match="n_best"):
+        ranked_visit_plans(arr, [10.0, 10.0], np.ones(2), horizon=10, q3=2000, q4=2000,
+                           n_best=0)
 
 
 def test_visit_options_second_leg_timing() -> None:

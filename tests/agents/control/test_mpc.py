@@ -115,7 +115,9 @@ def test_failed_step_applies_previous_plan_first() -> None:
 
 def test_heuristic_start_is_used_when_solver_time_is_short() -> None:
     # HiGHS gets (almost) no time: the LP-completed heuristic plan is applied
-    st = MpcSettings(horizon=10, time_limit_s=0.0, min_solve_s=0.0, reserve_s=0.0)
+    # (the LPs' guard limit is generous: a loaded test machine must not hit it)
+    st = MpcSettings(horizon=10, time_limit_s=0.0, min_solve_s=0.0, reserve_s=0.0,
+                     lp_time_limit_s=10.0)
     own = quadrotor("a", (20, 20, 10))
     cmd = MpcController(st).step(own, [quadrotor("b", (25, 25, 10))], CPS)
     assert cmd.status == "feasible" and cmd.source in ("heuristic", "mip")
@@ -213,7 +215,8 @@ def _closed_loop_no_solver(p0: list[tuple[float, ...]], v0: list[tuple[float, ..
                            seed: int = 0) -> tuple[float, list[MpcCommand]]:
     """Every vehicle's MPC gets no solution (no heuristic, HiGHS times out), so
     all fall back at every step; plant sampled ``substeps`` times per step."""
-    st = MpcSettings(horizon=6, heuristic=False, time_limit_s=0.1, collision_margin_m=0.5)
+    st = MpcSettings(horizon=6, heuristic=False, time_limit_s=0.1, collision_margin_m=0.5,
+                     lp_time_limit_s=10.0)
     ids = [f"v{i}" for i in range(len(p0))]
     ctrls = [MpcController(st) for _ in ids]
     p, v = np.array(p0, float), np.array(v0, float)
@@ -267,8 +270,51 @@ def test_cooperative_fallback_brakes_when_braking_is_separated() -> None:
     own = quadrotor("a", (0, 0, 10), (4, 0, 0))
     far = quadrotor("b", (40, 0, 10), (-4, 0, 0))
     got = cooperative_fallback(own, [far], dt_s=1.0, horizon=6, n_d=8, d_col_m=2.0,
-                               margin_m=0.5)
+                               margin_m=0.5, time_limit_s=10.0)
     assert got is not None
     vel, ctrl, plan, _ = got
     v_b, u_b, plan_b = safe_command(own.model, own.state, dt_s=1.0, horizon=6)
     assert np.allclose(ctrl, u_b, atol=1e-6) and np.allclose(plan, plan_b, atol=1e-6)
+
+
+# ------------------------------------- plans that pay the robustness slack
+def test_robustness_slack_of_a_vector() -> None:
+    from agents.control.mpc import robustness_slack_m
+    from agents.control.terms.collision import (
+        ROBUST_TERM,
+        add_collision_avoidance,
+        add_first_step_robustness,
+    )
+
+    a = quadrotor("a", (0, 0, 10), (4, 0, 0))
+    b = quadrotor("b", (10, 0, 10), (-4, 0, 0))
+    prob = SubsystemProblem.build([a.model, b.model], [a.state, b.state], horizon=4,
+                                  dt_s=1.0, n_d=8)
+    x = np.zeros(prob.milp.num_cols)
+    assert robustness_slack_m(prob, x) == 0.0  # no such term yet
+    sep = add_collision_avoidance(prob, d_col_m=2.0, mode="hard", inter_sample=True)
+    add_first_step_robustness(prob, sep, d_col_m=2.0)
+    cols = np.concatenate(prob.term(ROBUST_TERM).idx)
+    assert cols.size == 2  # the box and the coasting slack of the pair
+    x = np.zeros(prob.milp.num_cols)
+    x[cols] = [0.25, 1.5]
+    assert robustness_slack_m(prob, x) == 1.5
+
+
+def test_plan_paying_robustness_slack_is_replaced_by_the_fallback() -> None:
+    # head-on, 10 m apart closing at 8 m/s, checkpoints behind each other: the
+    # optimum crosses and pays first-step robustness slack (the next instant
+    # would be on a collision course); the filter applies the separating planes
+    cps = Checkpoints.make([[40, 0, 10], [-40, 0, 10]], [20.0, 20.0])
+    a = quadrotor("a", (0, 0, 10), (4, 0, 0))
+    b = quadrotor("b", (10, 0, 10), (-4, 0, 0))
+    # a deterministic work limit, not a clock: the test must not depend on load
+    st = MpcSettings(horizon=10, time_limit_s=120.0, min_solve_s=0.0, collision_margin_m=0.85,
+                     mip_work_checks=10)
+    cmd = MpcController(st).step(a, [b], cps)
+    assert cmd.status == "fallback" and "robustness slack" in cmd.reason, cmd.reason
+    assert "separating planes" in cmd.reason
+    loose = MpcController(MpcSettings(**{**st.__dict__, "robust_slack_tol_m": 1e3}))
+    assert "robustness" not in loose.step(a, [b], cps).reason
+    with pytest.raises(ValueError, match="robust_slack_tol_m"):
+        MpcSettings(robust_slack_tol_m=-1.0)
