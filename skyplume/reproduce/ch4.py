@@ -311,7 +311,8 @@ def fig413(args: argparse.Namespace) -> list[Path]:
 
     Runs ``scenarios/sec462_communication_bridge.json`` as shipped (three relays
     with ``role: "bridge"``) and with the roles removed (the relays design
-    waypoints like the sensors), ``--runs`` seeds from ``--seed`` (default 1..3);
+    waypoints like the sensors), ``--runs`` seeds (default 3) from ``--seed``
+    (default: the scenario's seed, 1);
     writes ``sec462.json`` (per run and mean/sd: link fractions, separations,
     RMSE) and ``sec462.png`` (trajectories and the link state over time of the
     first seed).
@@ -328,7 +329,7 @@ def fig413(args: argparse.Namespace) -> list[Path]:
 
     path = Path(__file__).resolve().parents[2] / "scenarios" / BRIDGE_SCENARIO
     base = json.loads(path.read_text())
-    seed0 = args.seed if args.seed else 1
+    seed0 = args.seed or int(base.get("seed", 1))  # --seed 0 (the default): the scenario's
     seeds = list(range(seed0, seed0 + (args.runs or 3)))
     bridges = [v for v in base["vehicles"] if v.get("role") == "bridge"]
     ends = {v["id"] for v in base["vehicles"] if v.get("role") != "bridge"}
