@@ -116,8 +116,10 @@ def test_service_killed_mid_mission_resumes_and_backfills_without_gaps(
     server.start()
     mid = api.post("/missions", json=doc).raise_for_status().json()["id"]
     api.post(f"/missions/{mid}/launch", json={"speed": 1.0}).raise_for_status()
-    started = api.get(f"/missions/{mid}/events", params={"kind": "agents_started"}).json()
-    pids = started["items"][0]["data"]["pids"]
+    started = wait_for(lambda: api.get(f"/missions/{mid}/events",  # written by the bridge
+                                       params={"kind": "agents_started"}).json()["items"],
+                       10, "agents_started event")
+    pids = started[0]["data"]["pids"]
     setup["pids"].extend(pids.values())
 
     def flying() -> bool:
