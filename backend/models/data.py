@@ -51,10 +51,14 @@ class _Stream(Base):
     @classmethod
     def __table_args__(cls) -> tuple[Any, ...]:
         name = cls.__tablename__
-        return (
+        args: tuple[Any, ...] = (
             UniqueConstraint("mission_id", "vehicle_id", "seq"),
             Index(f"ix_{name}_mission_t", "mission_id", "t", "id"),
         )
+        if name == "telemetry":  # one vehicle's states over a time range (the console's plot)
+            args += (Index("ix_telemetry_mission_vehicle_t",
+                           "mission_id", "vehicle_id", "t", "id"),)
+        return args
 
 
 class Telemetry(_Stream):
