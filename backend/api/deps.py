@@ -13,12 +13,13 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy import Connection
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.core.config import Settings
 from backend.core.ports import EditPublisher, MissionSupervisor
 from backend.core.security import Role, digests_equal, hash_token
-from backend.crud.tokens import find_token
+from backend.crud.tokens import identify_token
 
 # Dependencies that do no I/O are ``async def``: FastAPI runs a plain ``def``
 # dependency in the thread pool, one thread hop per dependency per request.
@@ -70,10 +71,11 @@ def _unauthorized(detail: str) -> HTTPException:
     )
 
 
-def get_principal(
-    settings: SettingsDep,
-    db: SessionDep,
-    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+BearerDep = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+
+
+def authenticate(
+    db: Session | Connection, settings: Settings, credentials: HTTPAuthorizationCredentials | None
 ) -> Principal | None:
     """The caller, or None without credentials. Raises 401 for an unknown token."""
     if credentials is None:
@@ -83,11 +85,19 @@ def get_principal(
         hash_token(secret), hash_token(settings.bootstrap_token)
     ):
         return Principal(name="bootstrap", role=Role.operator)
-    row = find_token(db, secret)
-    db.rollback()  # end the read transaction before the route's own work
+    row = identify_token(db, secret)
     if row is None:
         raise _unauthorized("unknown or revoked token")
-    return Principal(name=f"{row.name}#{row.id}", role=Role(row.role))
+    return Principal(name=f"{row.name}#{row.id}", role=row.role)
+
+
+def get_principal(
+    settings: SettingsDep, db: SessionDep, credentials: BearerDep
+) -> Principal | None:
+    """The caller, or None without credentials. Raises 401 for an unknown token."""
+    principal = authenticate(db, settings, credentials)
+    db.rollback()  # end the read transaction before the route's own work
+    return principal
 
 
 async def require_reader(
@@ -111,7 +121,31 @@ async def require_operator(
     return principal
 
 
+@dataclass(frozen=True)
+class ReadAuth:
+    """A read's credentials, checked against the database inside the read itself.
+
+    The hot read endpoints (:mod:`backend.api.reads`) do all their blocking work
+    in one step; :func:`read_auth` only rejects a missing token (401) before
+    that, :meth:`check` then verifies the token on the read's connection.
+    """
+
+    settings: Settings
+    credentials: HTTPAuthorizationCredentials | None
+
+    def check(self, conn: Connection) -> Principal | None:
+        """The caller (None: anonymous, reads open). Raises 401 for an unknown token."""
+        return authenticate(conn, self.settings, self.credentials)
+
+
+async def read_auth(settings: SettingsDep, credentials: BearerDep) -> ReadAuth:
+    if credentials is None and settings.read_requires_token:
+        raise _unauthorized("a bearer token is required (skyplume token create --role viewer)")
+    return ReadAuth(settings, credentials)
+
+
 ReaderDep = Annotated[Principal | None, Depends(require_reader)]
+ReadAuthDep = Annotated[ReadAuth, Depends(read_auth)]
 OperatorDep = Annotated[Principal, Depends(require_operator)]
 
 #: Path parameters, bounded so no value can overflow a database integer.

@@ -8,8 +8,9 @@ from backend.api.routes import checkpoints, data, health, lifecycle, missions, s
 
 api_router = APIRouter()
 api_router.include_router(health.router)
+# the polled reads first: a request is matched against the routes in this order
 api_router.include_router(missions.router)
+api_router.include_router(data.router)
 api_router.include_router(checkpoints.router)
 api_router.include_router(lifecycle.router)
-api_router.include_router(data.router)
 api_router.include_router(stream.router)

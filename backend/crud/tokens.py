@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from sqlalchemy import select
+from dataclasses import dataclass
+
+from sqlalchemy import Connection, Table, select
 from sqlalchemy.orm import Session
 
 from backend.core.security import Role, digests_equal, hash_token, new_token
@@ -28,6 +30,29 @@ def find_token(db: Session, secret: str) -> ApiToken | None:
     if row is None or row.revoked_at is not None or not digests_equal(row.token_hash, digest):
         return None
     return row
+
+
+@dataclass(frozen=True)
+class TokenIdentity:
+    """Who a live token belongs to: its id, name and role."""
+
+    id: int
+    name: str
+    role: Role
+
+
+_TOKENS: Table = ApiToken.__table__  # type: ignore[assignment]
+_IDENTIFY = select(_TOKENS.c.id, _TOKENS.c.name, _TOKENS.c.role, _TOKENS.c.token_hash,
+                   _TOKENS.c.revoked_at)
+
+
+def identify_token(db: Session | Connection, secret: str) -> TokenIdentity | None:
+    """:func:`find_token` as one Core query (the per-request check; no ORM object)."""
+    digest = hash_token(secret)
+    row = db.execute(_IDENTIFY.where(_TOKENS.c.token_hash == digest)).first()
+    if row is None or row.revoked_at is not None or not digests_equal(row.token_hash, digest):
+        return None
+    return TokenIdentity(id=row.id, name=row.name, role=Role(row.role))
 
 
 def list_tokens(db: Session) -> list[ApiToken]:

@@ -39,7 +39,8 @@ class MeasurementPublic(_StreamRow):
 
 class EstimatePublic(_StreamRow):
     theta: list[float] = Field(description="(Q, Kx, x0, y0, z0, t0)")
-    covariance: list[list[float]] | None
+    covariance: list[list[float | None]] | None = Field(
+        description="6x6; null entries: not finite (an unobservable parameter)")
     n_measurements: int
     extra: dict[str, Any] | None
 

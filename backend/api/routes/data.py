@@ -13,14 +13,18 @@ from datetime import UTC, datetime
 from functools import lru_cache
 from typing import Annotated, Any
 
+import msgspec
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response, StreamingResponse
-from pydantic import BaseModel, TypeAdapter
+from pydantic import BaseModel
+from sqlalchemy import Connection
 from sqlalchemy.orm import Session, sessionmaker
 
-from backend.api.deps import MissionId, ReaderDep, SessionDep
+from backend.api.deps import MissionId, ReadAuth, ReadAuthDep, ReaderDep, SessionDep
+from backend.api.reads import JsonBytes, encode, run_read
 from backend.api.responses import READ
 from backend.crud import data as crud
+from backend.crud import reads
 from backend.crud.errors import InvalidError, NotFoundError
 from backend.crud.missions import check_storable, get_mission
 from backend.schemas.common import Page
@@ -54,12 +58,19 @@ def _vehicles(vehicle: list[str] | None) -> list[str]:
 
 
 @lru_cache(maxsize=16)
-def _page_adapter(schema: type[BaseModel]) -> TypeAdapter[Any]:
-    return TypeAdapter(Page[schema])  # type: ignore[valid-type]
+def _row_struct(schema: type[BaseModel]) -> type[msgspec.Struct]:
+    """A msgspec struct with the schema's fields, in order: a row encodes as its object."""
+    return msgspec.defstruct(f"{schema.__name__}Row", list(schema.model_fields))
 
 
-def _stream_page(
-    db: Session,
+class _PageBody(msgspec.Struct):
+    items: list[Any]
+    next_cursor: str | None
+
+
+async def _stream_page(
+    request: Request,
+    auth: ReadAuth,
     stream: str,
     schema: type[BaseModel],
     mission_id: int,
@@ -69,68 +80,70 @@ def _stream_page(
     cursor: str | None,
     limit: int,
 ) -> Response:
-    if not crud.mission_exists(db, mission_id):
-        raise NotFoundError(f"mission {mission_id} not found")
-    rows, next_cursor = crud.query_stream(
-        db, stream, mission_id, vehicles=_vehicles(vehicle), t_min=t_min, t_max=t_max,
-        cursor=cursor, limit=limit,
-    )
-    db.close()
-    # validated once and serialized by pydantic-core (the route's response_model
-    # documents the same shape)
-    adapter = _page_adapter(schema)
-    page = adapter.validate_python({"items": rows, "next_cursor": next_cursor})
-    return Response(adapter.dump_json(page), media_type="application/json")
+    vehicles = _vehicles(vehicle)
+    row = _row_struct(schema)
+    columns = tuple(schema.model_fields)
+
+    def work(conn: Connection) -> bytes:
+        auth.check(conn)
+        rows, next_cursor = reads.stream_page(
+            conn, stream, mission_id, columns, vehicles=vehicles, t_min=t_min, t_max=t_max,
+            cursor=cursor, limit=limit,
+        )
+        # the body the route's response_model documents, encoded once
+        return encode(_PageBody([row(*r) for r in rows], next_cursor))
+
+    return JsonBytes(await run_read(request, work))
 
 
 @router.get("/telemetry", response_model=Page[TelemetryPublic], responses=READ)
-def telemetry(
-    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+async def telemetry(
+    request: Request, auth: ReadAuthDep, mission_id: MissionId, vehicle: VehicleQuery = None,
     t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
-) -> Any:
+) -> Response:
     """Vehicle states (position, velocity, mode, battery) over mission time."""
-    return _stream_page(db, "telemetry", TelemetryPublic, mission_id, vehicle, t_min, t_max,
-                        cursor, limit)
+    return await _stream_page(request, auth, "telemetry", TelemetryPublic, mission_id, vehicle,
+                              t_min, t_max, cursor, limit)
 
 
 @router.get("/measurements", response_model=Page[MeasurementPublic], responses=READ)
-def measurements(
-    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+async def measurements(
+    request: Request, auth: ReadAuthDep, mission_id: MissionId, vehicle: VehicleQuery = None,
     t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
-) -> Any:
+) -> Response:
     """Concentration readings with position and sigma."""
-    return _stream_page(db, "measurements", MeasurementPublic, mission_id, vehicle, t_min, t_max,
-                        cursor, limit)
+    return await _stream_page(request, auth, "measurements", MeasurementPublic, mission_id,
+                              vehicle, t_min, t_max, cursor, limit)
 
 
 @router.get("/estimates", response_model=Page[EstimatePublic], responses=READ)
-def estimates(
-    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+async def estimates(
+    request: Request, auth: ReadAuthDep, mission_id: MissionId, vehicle: VehicleQuery = None,
     t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
-) -> Any:
+) -> Response:
     """Each vehicle's release estimate theta = (Q, Kx, x0, y0, z0, t0) over time."""
-    return _stream_page(db, "estimates", EstimatePublic, mission_id, vehicle, t_min, t_max,
-                        cursor, limit)
+    return await _stream_page(request, auth, "estimates", EstimatePublic, mission_id, vehicle,
+                              t_min, t_max, cursor, limit)
 
 
 @router.get("/designs", response_model=Page[DesignPublic], responses=READ)
-def designs(
-    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+async def designs(
+    request: Request, auth: ReadAuthDep, mission_id: MissionId, vehicle: VehicleQuery = None,
     t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
-) -> Any:
+) -> Response:
     """Designed waypoint sequences."""
-    return _stream_page(db, "designs", DesignPublic, mission_id, vehicle, t_min, t_max,
-                        cursor, limit)
+    return await _stream_page(request, auth, "designs", DesignPublic, mission_id, vehicle,
+                              t_min, t_max, cursor, limit)
 
 
 @router.get("/penalties", response_model=Page[PenaltiesPublic], responses=READ)
-def penalties(
-    db: SessionDep, _: ReaderDep, mission_id: MissionId, vehicle: VehicleQuery = None,
+async def penalties(
+    request: Request, auth: ReadAuthDep, mission_id: MissionId, vehicle: VehicleQuery = None,
     t_min: TimeQuery = None, t_max: TimeQuery = None, cursor: Cursor = None, limit: Limit = 1000,
-) -> Any:
+) -> Response:
     """Checkpoint penalties as each agent knows them, with the set version they refer to."""
-    return _stream_page(db, "penalties", PenaltiesPublic, mission_id, vehicle, t_min, t_max,
-                        cursor, limit)
+    return await _stream_page(request, auth, "penalties", PenaltiesPublic, mission_id, vehicle,
+                              t_min, t_max, cursor, limit)
 
 
 def _utc(value: datetime | None, name: str) -> datetime | None:

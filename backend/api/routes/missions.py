@@ -4,11 +4,21 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Query, Response, status
+from fastapi import APIRouter, Body, Query, Request, Response, status
+from sqlalchemy import Connection
 
-from backend.api.deps import MissionId, OperatorDep, ReaderDep, SessionDep, VehicleIdPath
+from backend.api.deps import (
+    MissionId,
+    OperatorDep,
+    ReadAuthDep,
+    ReaderDep,
+    SessionDep,
+    VehicleIdPath,
+)
+from backend.api.reads import JsonBytes, encode, run_read
 from backend.api.responses import READ, WRITE, errors
 from backend.crud import missions as crud
+from backend.crud import reads
 from backend.crud.errors import InvalidError, NotFoundError
 from backend.db.ingest import sequence_gaps
 from backend.models import Mission, MissionStatus
@@ -103,8 +113,14 @@ def list_missions(
 
 
 @router.get("/{mission_id}", response_model=MissionPublic, responses=READ)
-def get_mission(db: SessionDep, _: ReaderDep, mission_id: MissionId) -> MissionPublic:
-    return mission_public(crud.get_mission(db, mission_id))
+async def get_mission(request: Request, auth: ReadAuthDep, mission_id: MissionId) -> Response:
+    """The mission with its current scenario document and vehicles (the hot read path)."""
+
+    def work(conn: Connection) -> bytes:
+        auth.check(conn)
+        return encode(reads.mission_document(conn, mission_id))
+
+    return JsonBytes(await run_read(request, work))
 
 
 @router.put(
