@@ -15,12 +15,23 @@ dropped); unreachable -> ``postgres_msgs_per_s: null`` with the reason.
 
 ``rest`` -- latency of mission and telemetry queries (``GET /api/missions/{id}``
 and a 100-row telemetry page of one vehicle, alternating) from 50 concurrent
-clients on loopback against ``skyplume serve`` (SQLite, 20 vehicles x 500
-states stored, a subprocess). Each client waits ``think_ms`` between its
-requests (an operator console polling at 2 Hz); ``p50_ms`` / ``p99_ms`` are
-over every request after a warm-up. ``closed_loop`` repeats it with no think
-time (capacity; latency there is queueing: 50 requests in flight). Target p99
-< 50 ms.
+keep-alive clients on loopback against ``skyplume serve`` (SQLite, 20 vehicles
+x 500 states stored, a subprocess). The load generator is a third process on
+raw asyncio streams (about 0.2 ms of CPU per request, so the server gets the
+cores). Two runs, each bounded in time:
+
+- ``polling`` (the headline ``p50_ms``/``p99_ms``): each client polls at
+  :data:`POLL_HZ` (an operator console) with a random phase, so 200 req/s are
+  offered; latency counts from the scheduled send time (a late send is charged
+  to the server). ``offered_req_per_s`` / ``achieved_req_per_s`` / ``late_sends``
+  say whether the server kept up.
+- ``closed_loop``: no think time -- saturation. The throughput is the
+  capacity; latency there is queueing (50 requests in flight, about 50 x the
+  service time), not a service time.
+
+Both report the server's CPU per request (``/proc``, the number to compare
+across loaded machines) and the 1-minute load average at the start.
+Target p99 < 50 ms (for the polling run).
 
 ``--quick``: about 15 s for both sections.
 """
@@ -33,6 +44,7 @@ import logging
 import math
 import multiprocessing as mp
 import os
+import random
 import secrets
 import subprocess
 import sys
@@ -250,45 +262,121 @@ def _prepare_rest_db(url: str, *, vehicles: int, states: int) -> tuple[int, str]
         engine.dispose()
 
 
-async def _load(base: str, token: str, mid: int, *, clients: int, seconds: float,
-                warmup_s: float, think_s: float, vehicles: int) -> tuple[list[float], int]:
-    import httpx
+def _server_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return math.nan
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-    latencies: list[float] = []
+
+def _request(k: int, mid: int, token: str, vehicles: int) -> tuple[str, bytes]:
+    """The k-th request of a client: a mission document or a 100-state telemetry page."""
+    if k % 2:
+        kind = "telemetry"
+        path = (f"/api/missions/{mid}/telemetry?vehicle=uav{k % vehicles}&limit=100"
+                f"&t_min={float(k % 300)}")
+    else:
+        kind, path = "mission", f"/api/missions/{mid}"
+    head = (f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\n"
+            "Accept: application/json\r\n\r\n")
+    return kind, head.encode()
+
+
+async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float,
+                warmup_s: float, period_s: float, vehicles: int,
+                server_pid: int) -> dict[str, Any]:
+    """50 keep-alive HTTP/1.1 clients on raw asyncio streams (cheap: the server gets the CPU).
+
+    ``period_s`` = 0: closed loop, each client sends its next request as soon as
+    the answer is in (saturation: latency = queueing behind the other clients).
+    ``period_s`` > 0: each client polls on a fixed schedule (random phase); the
+    latency of a request counts from its *scheduled* time, so a late send (the
+    previous answer came after the next tick) is charged to the server, not
+    hidden (no coordinated omission).
+    """
+    lat: dict[str, list[float]] = {"mission": [], "telemetry": []}
     errors = 0
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    async with httpx.AsyncClient(base_url=base, limits=limits, timeout=30,
-                                 headers={"Authorization": f"Bearer {token}"}) as http:
-        t_start = time.perf_counter()
-        t_measure = t_start + warmup_s
-        t_end = t_measure + seconds
+    late = 0
+    rng = random.Random(1)
+    t_start = time.perf_counter()
+    t_measure = t_start + warmup_s
+    t_end = t_measure + seconds
+    marks: dict[str, float] = {}
 
-        async def client(i: int) -> None:
-            nonlocal errors
-            k = i
+    async def client(i: int) -> None:
+        nonlocal errors, late
+        reader, writer = await asyncio.open_connection("127.0.0.1", port)
+        k = i
+        tick = time.perf_counter() + rng.random() * period_s
+        try:
             while True:
-                now = time.perf_counter()
-                if now >= t_end:
-                    return
-                if k % 2:
-                    path = f"/api/missions/{mid}/telemetry"
-                    params: dict[str, Any] = {"vehicle": f"uav{k % vehicles}", "limit": 100,
-                                              "t_min": float(k % 300)}
+                if period_s > 0:
+                    wait = tick - time.perf_counter()
+                    if wait > 0:
+                        await asyncio.sleep(wait)
+                    elif tick >= t_measure:
+                        late += 1
+                    t0, tick = tick, tick + period_s
                 else:
-                    path, params = f"/api/missions/{mid}", {}
-                t0 = time.perf_counter()
-                r = await http.get(path, params=params)
+                    t0 = time.perf_counter()
+                if t0 >= t_end or time.perf_counter() > t_end + 5.0:
+                    return  # (a server far behind the schedule: give up its backlog)
+                kind, req = _request(k, mid, token, vehicles)
+                writer.write(req)
+                head = await reader.readuntil(b"\r\n\r\n")
+                length = 0
+                for line in head.split(b"\r\n"):
+                    if line[:15].lower() == b"content-length:":
+                        length = int(line[15:])
+                await reader.readexactly(length)
                 dt = time.perf_counter() - t0
-                if r.status_code != 200:
+                if not head.startswith(b"HTTP/1.1 200"):
                     errors += 1
                 elif t0 >= t_measure:
-                    latencies.append(dt)
+                    lat[kind].append(dt)
                 k += 1
-                if think_s > 0:
-                    await asyncio.sleep(think_s)
+        finally:
+            writer.close()
 
-        await asyncio.gather(*(client(i) for i in range(clients)))
-    return latencies, errors
+    async def meter() -> None:
+        await asyncio.sleep(max(0.0, t_measure - time.perf_counter()))
+        marks["cpu0"], marks["t0"] = _server_cpu_s(server_pid), time.perf_counter()
+        marks["own0"] = time.process_time()
+        marks["load"] = os.getloadavg()[0]
+
+    await asyncio.gather(meter(), *(client(i) for i in range(clients)))
+    wall = time.perf_counter() - marks["t0"]
+    n = sum(len(v) for v in lat.values())
+    every = lat["mission"] + lat["telemetry"]
+    out = {
+        "p50_ms": round(_pct(every, 50), 2), "p99_ms": round(_pct(every, 99), 2),
+        "max_ms": round(max(every) * 1000, 2) if every else None,
+        "mission_p50_ms": round(_pct(lat["mission"], 50), 2),
+        "mission_p99_ms": round(_pct(lat["mission"], 99), 2),
+        "telemetry_p50_ms": round(_pct(lat["telemetry"], 50), 2),
+        "telemetry_p99_ms": round(_pct(lat["telemetry"], 99), 2),
+        "requests": n, "errors": errors,
+        "achieved_req_per_s": round(n / wall, 1),
+        "offered_req_per_s": round(clients / period_s, 1) if period_s > 0 else None,
+        "late_sends": late if period_s > 0 else None,
+        "server_cpu_ms_per_req": round(1000 * (_server_cpu_s(server_pid) - marks["cpu0"])
+                                       / max(n, 1), 3),
+        "loadgen_cpu_ms_per_req": round(1000 * (time.process_time() - marks["own0"])
+                                        / max(n, 1), 3),
+        "clients": clients, "seconds": round(wall, 2),
+        "loadavg_1min_at_start": round(marks["load"], 2),
+    }
+    return out
+
+
+def _loadgen_main(port: int, token: str, mid: int, kwargs: dict[str, Any], out: Any) -> None:
+    """Child process: one load run, its numbers put on ``out``."""
+    try:
+        out.put(asyncio.run(_load(port, token, mid, **kwargs)))
+    except Exception as exc:  # noqa: BLE001 - reported to the parent
+        out.put({"error": f"{exc.__class__.__name__}: {exc}"})
 
 
 def _pct(samples: list[float], q: float) -> float:
@@ -297,13 +385,16 @@ def _pct(samples: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(samples), q)) * 1000.0 if samples else math.nan
 
 
+#: Console polling rate of each REST bench client [Hz] (50 clients: 200 requests/s offered).
+POLL_HZ = 4.0
+
+
 def run_rest(*, quick: bool, progress: bool) -> dict[str, Any]:
     from agents.transport.zenoh_session import free_port
 
     clients, vehicles, states = 50, 20, 500
     seconds = 4.0 if quick else 15.0
-    closed_s = 2.0 if quick else 8.0
-    think_s = 0.5
+    closed_s = 3.0 if quick else 10.0
     with tempfile.TemporaryDirectory(prefix="skyplume-bench-") as tmp:
         url = f"sqlite:///{Path(tmp) / 'rest.db'}"
         mid, token = _prepare_rest_db(url, vehicles=vehicles, states=states)
@@ -327,28 +418,46 @@ def run_rest(*, quick: bool, progress: bool) -> dict[str, Any]:
                 if server.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError("skyplume serve did not start for the REST bench")
                 time.sleep(0.1)
-            lat, err = asyncio.run(_load(base, token, mid, clients=clients, seconds=seconds,
-                                         warmup_s=1.0, think_s=think_s, vehicles=vehicles))
-            closed, err2 = asyncio.run(_load(base, token, mid, clients=clients,
-                                             seconds=closed_s, warmup_s=0.5, think_s=0.0,
-                                             vehicles=vehicles))
+            ctx = mp.get_context("spawn")
+            runs: dict[str, dict[str, Any]] = {}
+            for name, period_s, secs, warm in (("polling", 1.0 / POLL_HZ, seconds, 1.0),
+                                               ("closed_loop", 0.0, closed_s, 0.5)):
+                q = ctx.Queue()
+                kwargs = {"clients": clients, "seconds": secs, "warmup_s": warm,
+                          "period_s": period_s, "vehicles": vehicles,
+                          "server_pid": server.pid}
+                gen = ctx.Process(target=_loadgen_main, args=(port, token, mid, kwargs, q),
+                                  daemon=True)
+                gen.start()
+                runs[name] = q.get(timeout=secs + warm + 120)
+                gen.join(timeout=10)
+                if "error" in runs[name]:
+                    raise RuntimeError(f"REST load generator: {runs[name]['error']}")
         finally:
             server.terminate()
             try:
                 server.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 server.kill()
+    polling, closed = runs["polling"], runs["closed_loop"]
     out = {
-        "p50_ms": round(_pct(lat, 50), 2), "p99_ms": round(_pct(lat, 99), 2),
-        "max_ms": round(max(lat) * 1000, 2) if lat else None,
-        "requests": len(lat), "req_per_s": round(len(lat) / seconds, 1), "errors": err,
-        "clients": clients, "think_ms": think_s * 1000, "seconds": seconds,
-        "closed_loop": {"p50_ms": round(_pct(closed, 50), 2),
-                        "p99_ms": round(_pct(closed, 99), 2),
-                        "req_per_s": round(len(closed) / closed_s, 1), "errors": err2},
+        "config": (f"{clients} keep-alive clients on loopback (a separate process), each "
+                   f"polling at {POLL_HZ:g} Hz with random phase (offered "
+                   f"{clients * POLL_HZ:g} req/s), alternating GET /api/missions/{{id}} and a "
+                   f"100-state telemetry page of one vehicle; SQLite, {vehicles} vehicles x "
+                   f"{states} states; latency from the scheduled send time"),
+        "p50_ms": polling["p50_ms"], "p99_ms": polling["p99_ms"],
+        "offered_req_per_s": polling["offered_req_per_s"],
+        "achieved_req_per_s": polling["achieved_req_per_s"],
+        "polling": polling,
+        "closed_loop": closed,
         "target_p99_ms": 50,
     }
     if progress:
-        print(f"rest: p50 {out['p50_ms']} ms, p99 {out['p99_ms']} ms "
-              f"({out['req_per_s']} req/s)", file=sys.stderr)
+        print(f"rest (polling {POLL_HZ:g} Hz x {clients}): p50 {polling['p50_ms']} ms, "
+              f"p99 {polling['p99_ms']} ms at {polling['achieved_req_per_s']} req/s "
+              f"(offered {polling['offered_req_per_s']}); closed loop: "
+              f"{closed['achieved_req_per_s']} req/s, p50 {closed['p50_ms']} ms, "
+              f"p99 {closed['p99_ms']} ms; server CPU {polling['server_cpu_ms_per_req']} "
+              f"ms/req; load {polling['loadavg_1min_at_start']}", file=sys.stderr)
     return out
