@@ -91,15 +91,21 @@ class AgentOptions:
         history_retry_ticks: re-query a teammate in range this often while
             the store has gaps.
         deterministic_budget: lockstep (``--fast``): the MPC gets a constant
-            budget clock and a deterministic work limit instead of wall-clock
+            budget clock and a deterministic effort instead of wall-clock
             limits, so a seeded run does not depend on the machine's speed or load.
-        fast_mip_work_checks: that work limit (:attr:`MpcSettings.mip_work_checks`;
-            2 ~ 100 ms of HiGHS improving the heuristic start on Table 4.1).
+        fast_mpc_effort: that effort (:func:`fast_mpc_overrides`): HiGHS
+            improves the heuristic's plan until its ``fast_mpc_effort``-th MIP
+            limit check; 0 (default): the heuristic's plan is applied as it is
+            and HiGHS runs only when the heuristic has none. On Table 4.1 the
+            first two checks come before the root LP and change no plan, so 0
+            flies the missions that 2 did at half the MPC's CPU time
+            (docs/benchmarks.md, "Fast-mode MPC effort").
         fast_safety_limit_s: wall-clock limits of HiGHS and of the heuristic's
             LPs in that mode [s]: a guard against a hung solver only, far
             above what the work limit allows (if one binds, determinism is lost
             and the MPC logs a time-limit status).
-        linger_s: wait before closing so the report gets out [s].
+        linger_s: wait before closing [s] (a margin: closing the session flushes
+            what was published, the report included).
         history_capacity: entries kept per published stream for back-fill
             (kind -> count; others: :data:`agents.agent.history.DEFAULT_CAPACITY`).
     """
@@ -109,10 +115,40 @@ class AgentOptions:
     history_timeout_s: float = 2.0
     history_retry_ticks: int = 5
     deterministic_budget: bool = False
-    fast_mip_work_checks: int = 2
+    fast_mpc_effort: int = 0
     fast_safety_limit_s: float = 30.0
-    linger_s: float = 0.3
+    linger_s: float = 0.05
     history_capacity: Mapping[str, int] | None = None
+
+
+FALLBACK_WORK_CHECKS = 8
+"""Fast-mode effort 0: HiGHS limit checks when the heuristic found no plan."""
+
+
+def fast_mpc_overrides(effort: int, *, safety_limit_s: float = 30.0) -> dict[str, Any]:
+    """:class:`~agents.control.mpc.MpcSettings` overrides of lockstep mode.
+
+    Args:
+        effort: HiGHS improves the heuristic's plan until its ``effort``-th
+            MIP limit check (a deterministic work limit); 0: the heuristic's
+            plan is applied without HiGHS, which then runs only when the
+            heuristic has no plan (up to :data:`FALLBACK_WORK_CHECKS` checks).
+        safety_limit_s: wall-clock limits of HiGHS and of the heuristic's LPs
+            [s], a guard against a hung solver only.
+
+    Raises:
+        ValueError: ``effort`` < 0.
+    """
+    if isinstance(effort, bool) or not isinstance(effort, int) or effort < 0:
+        raise ValueError(f"fast MPC effort must be an integer >= 0, got {effort!r}")
+    out: dict[str, Any] = {"time_limit_s": safety_limit_s, "lp_time_limit_s": safety_limit_s}
+    if effort == 0:
+        # a constant budget clock leaves the whole time limit "remaining": an
+        # infinite min_improve_s makes the controller apply the start
+        out.update(mip_work_checks=FALLBACK_WORK_CHECKS, min_improve_s=math.inf)
+    else:
+        out["mip_work_checks"] = effort
+    return out
 
 
 class _Inbox:
@@ -218,8 +254,7 @@ class AgentProcess:
         self.options = options or AgentOptions()
         self._timer = timer
         o = self.options
-        fast = ({"mip_work_checks": o.fast_mip_work_checks,
-                 "time_limit_s": o.fast_safety_limit_s, "lp_time_limit_s": o.fast_safety_limit_s}
+        fast = (fast_mpc_overrides(o.fast_mpc_effort, safety_limit_s=o.fast_safety_limit_s)
                 if o.deterministic_budget else None)
         settings = settings_from_scenario(scenario, vehicle_id, mpc_overrides=fast)
         budget = (lambda: 0.0) if self.options.deterministic_budget else None
@@ -240,6 +275,7 @@ class AgentProcess:
         self._estimate_s: list[float] = []
         self._step_s: list[float] = []
         self._step_cpu_s: list[float] = []
+        self._tick_cpu_s: list[float] = []
         self._neighbors: set[str] = set()
         self._history_at: dict[str, int] = {}
         self.history = AgentHistory(self.options.history_capacity)
@@ -362,6 +398,7 @@ class AgentProcess:
         prev = -1
         now = 0.0
         done_published = False
+        cpu_ack = time.process_time()
         while not self._stop.is_set():
             tick = self._next_tick(prev)
             if tick is None:
@@ -403,6 +440,10 @@ class AgentProcess:
             self._mpc_status[actions.mpc_status] += 1
             self._step_s.append(self._timer() - t_step)
             self._step_cpu_s.append(time.thread_time() - cpu_step)
+            # the whole process (zenoh threads too) since the previous tick's ack
+            cpu_now = time.process_time()
+            self._tick_cpu_s.append(cpu_now - cpu_ack)
+            cpu_ack = cpu_now
             self.port.ack(tick.seq, published=self.cascade.published_seqs(), done=actions.done)
             if actions.done and not done_published:
                 done_published = True
@@ -415,7 +456,7 @@ class AgentProcess:
         return AgentReport(
             vehicle=self.vid, t_s=now, steps=len(self._step_s), mpc_s=self._mpc_s,
             design_s=self._design_s, estimate_s=self._estimate_s, step_s=self._step_s,
-            step_cpu_s=self._step_cpu_s,
+            step_cpu_s=self._step_cpu_s, tick_cpu_s=self._tick_cpu_s,
             mpc_status=dict(self._mpc_status), events=dict(self._events),
             n_measurements=len(self.cascade.store),
             theta_hat=tuple(float(x) for x in self.cascade.theta_hat),  # type: ignore[arg-type]

@@ -7,6 +7,9 @@ Configuration (DESIGN.md 2.4, checked on eclipse-zenoh 1.10):
   ``connect`` endpoints plus gossip;
 * listen endpoints are explicit (``tcp/127.0.0.1:PORT`` by default), never the
   default "all interfaces";
+* a router that connects to nothing does not wait out the scouting delay
+  (``scouting/delay``, 500 ms by default in router mode: with multicast off
+  there is nothing to scout), so ``simulate`` and the backend open at once;
 * gossip scouting is on and peers auto-connect to the peers and routers they
   learn about, so every peer that listens on its own endpoint ends up with a
   direct link to every other: kill the router (the backend) and the agents keep
@@ -120,6 +123,8 @@ class SessionConfig:
         # Never the default listener (all interfaces): empty means "do not listen".
         c.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         c.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.mode == "router" and not self.connect:
+            c.insert_json5("scouting/delay", "0")
         if self.mode == "client":
             c.insert_json5("connect/timeout_ms", json.dumps(int(self.open_timeout_s * 1000)))
         return c

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import signal
 import sys
@@ -27,6 +28,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "teammates reach this agent directly when the router is gone")
     p.add_argument("--fast", action="store_true",
                    help="lockstep simulation: constant MPC budget clock (deterministic split)")
+    p.add_argument("--mpc-effort", type=int, default=None, metavar="N",
+                   help="with --fast: HiGHS improves the heuristic's plan until its N-th "
+                        "MIP limit check (deterministic); 0: the heuristic's plan as it is "
+                        "(default: 0)")
     p.add_argument("--mission-timeout", type=float, default=30.0,
                    help="seconds to wait for the mission document (default %(default)s)")
 
@@ -39,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     from agents.sim.port import SimVehiclePort
     from agents.transport.zenoh_session import SessionConfig, free_port, loopback, open_session
 
+    if args.mpc_effort is not None and args.mpc_effort < 0:
+        raise CliError("--mpc-effort must be >= 0")
     try:
         keys = MissionKeys(args.mission)
         check_id(args.vehicle, what="--vehicle")
@@ -55,8 +62,10 @@ def run(args: argparse.Namespace) -> int:
         if args.vehicle not in {v.id for v in scenario.vehicles}:
             raise CliError(f"--vehicle {args.vehicle!r} is not in mission {args.mission!r}")
         port = SimVehiclePort(session, keys, args.vehicle)
-        agent = AgentProcess(session, keys, scenario, args.vehicle, port=port,
-                             options=AgentOptions(deterministic_budget=args.fast))
+        opts = AgentOptions(deterministic_budget=args.fast)
+        if args.mpc_effort is not None:
+            opts = dataclasses.replace(opts, fast_mpc_effort=args.mpc_effort)
+        agent = AgentProcess(session, keys, scenario, args.vehicle, port=port, options=opts)
 
         def on_term(_sig: int, _frame: FrameType | None) -> None:
             agent.stop()

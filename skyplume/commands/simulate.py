@@ -26,6 +26,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run at X times wall-clock speed")
     p.add_argument("--plant", choices=["rotorpy", "point_mass"], default=None,
                    help="override the scenario's quadrotor plant")
+    p.add_argument("--mpc-effort", type=int, default=None, metavar="N",
+                   help="fast mode: HiGHS improves each heuristic MPC plan until its N-th "
+                        "MIP limit check (deterministic); 0: heuristic plans as they are "
+                        "(default: the agent's, 0); see docs/benchmarks.md")
     p.add_argument("--duration", type=float, default=None, help="override the duration [s]")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="write each process's output to DIR/<name>.log")
@@ -55,6 +59,8 @@ def load_scenario(path: Path, *, duration: float | None = None) -> Any:
 def run(args: argparse.Namespace) -> int:
     if args.speed is not None and not args.speed > 0:
         raise CliError("--speed must be > 0")
+    if args.mpc_effort is not None and args.mpc_effort < 0:
+        raise CliError("--mpc-effort must be >= 0")
     scenario = load_scenario(args.scenario, duration=args.duration)
 
     from skyplume.simulate.result import json_safe, plot_summary
@@ -63,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     opts = SimulateOptions(fast=args.speed is None, speed=args.speed or 1.0, plant=args.plant,
                            progress=not args.no_progress and sys.stderr.isatty(),
                            log_dir=args.log_dir, timeout_s=args.timeout,
+                           mpc_effort=args.mpc_effort,
                            verbose=bool(getattr(args, "verbose", False)))
     def on_term(_sig: int, _frame: FrameType | None) -> None:
         raise SystemExit(143)  # unwinds run_simulation: its supervisor stops the children

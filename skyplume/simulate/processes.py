@@ -46,7 +46,7 @@ class ProcessSpec:
 
 def mission_table(mission: str, endpoint: str, vehicles: Sequence[str], *, fast: bool,
                   speed: float | None = None, plant: str | None = None,
-                  verbose: bool = False) -> list[ProcessSpec]:
+                  verbose: bool = False, mpc_effort: int | None = None) -> list[ProcessSpec]:
     """The processes of one simulated mission.
 
     Args:
@@ -57,6 +57,8 @@ def mission_table(mission: str, endpoint: str, vehicles: Sequence[str], *, fast:
         speed: real-time multiple when not fast.
         plant: plant override for the world.
         verbose: debug logging in the children.
+        mpc_effort: fast mode: the agents' MPC effort (``skyplume agent
+            --mpc-effort``); None: the agent's default.
     """
     py = sys.executable
     v = ("-v",) if verbose else ()
@@ -71,6 +73,8 @@ def mission_table(mission: str, endpoint: str, vehicles: Sequence[str], *, fast:
                 "--zenoh", endpoint]
         if fast:
             argv.append("--fast")
+            if mpc_effort is not None:
+                argv += ["--mpc-effort", str(int(mpc_effort))]
         table.append(ProcessSpec(f"agent:{vid}", tuple(argv), vehicle=vid))
     return table
 

@@ -30,11 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from agents.agent.bridge import connected_fraction
-from agents.agent.cascade import penalty_step
-from agents.design.sequential import crlb_rmse, rmse
-from agents.model.puff import PuffConstants
-from agents.model.sensor import SensorModel
 from agents.protocol.messages import AgentReport, CheckpointSpec, Estimate, Measurement
 from agents.protocol.scenario import Scenario
 from skyplume.bench import timing_stats
@@ -68,6 +63,14 @@ class Collected:
     wall_s: float = math.nan
     ticks: int = 0
     exits: dict[str, int | None] = field(default_factory=dict)
+
+
+def prefetch_numerics() -> None:
+    """Import what :func:`build_result` needs (a second or so of CPU), e.g. on
+    a thread while the mission's processes start."""
+    import agents.agent.bridge
+    import agents.agent.cascade
+    import agents.design.sequential  # noqa: F401
 
 
 def _stats(samples: Sequence[float]) -> dict[str, float]:
@@ -105,6 +108,8 @@ def true_penalties(times: Sequence[float], positions: Mapping[str, Mapping[float
     Returns:
         ``(penalties per time as {id: p}, visits as (t, vehicle, checkpoint))``.
     """
+    from agents.agent.cascade import penalty_step  # numerics: imported when needed
+
     out: list[dict[str, float]] = []
     visits: list[tuple[float, str, str]] = []
     sets = sorted(checkpoint_sets, key=lambda s: s[0])
@@ -168,6 +173,13 @@ def _finite(x: float) -> float | None:
 
 def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     """The result document (DESIGN.md 2.3 keys plus extras) of one run."""
+    # numerics imported here, not with the module: ``simulate`` starts its
+    # processes before it pays for them (:func:`prefetch_numerics`)
+    from agents.agent.bridge import connected_fraction
+    from agents.design.sequential import crlb_rmse, rmse
+    from agents.model.puff import PuffConstants
+    from agents.model.sensor import SensorModel
+
     vids = [v.id for v in scenario.vehicles]
     ticks = sorted({s for v in col.odometry.values() for s in v})
     t_of = {s: t for v in col.odometry.values() for s, (t, *_rest) in v.items()}
@@ -227,6 +239,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     design_s = [x for r in col.reports.values() for x in r.design_s]
     step_s = [x for r in col.reports.values() for x in r.step_s]
     step_cpu_s = [x for r in col.reports.values() for x in r.step_cpu_s]
+    tick_cpu_s = [x for r in col.reports.values() for x in r.tick_cpu_s]
     duration = times[-1] - times[0] if len(times) > 1 else 0.0
     trajectories = {v: [[t, *positions[v][t]] for t in times if t in positions[v]] for v in vids}
     first_visit: dict[str, tuple[float, str]] = {}
@@ -247,6 +260,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
         "solve_time": {"mpc": _stats(mpc_s), "design": _stats(design_s)},
         "agent_step": _stats(step_s),
         "agent_step_cpu": _stats(step_cpu_s),
+        "agent_tick_cpu": _stats(tick_cpu_s),
         "trajectories": trajectories,
         # fraction of ticks at which the true link graph (distance <= comm.range,
         # multi-hop) connects every vehicle flying then

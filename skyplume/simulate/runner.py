@@ -55,7 +55,7 @@ from agents.transport.zenoh_session import (
     subscribe,
 )
 from skyplume.simulate.processes import Supervisor, mission_table
-from skyplume.simulate.result import Collected, build_result
+from skyplume.simulate.result import Collected, build_result, prefetch_numerics
 
 log = logging.getLogger(__name__)
 
@@ -93,6 +93,9 @@ class SimulateOptions:
         timeout_s: wall-clock limit of the whole run [s] (None: none).
         mission_id: Zenoh mission id (default: random).
         verbose: debug logging in the children.
+        mpc_effort: fast mode: HiGHS limit checks per MPC step
+            (:func:`agents.agent.process.fast_mpc_overrides`; 0: heuristic
+            plans as they are); None: the agent's default.
     """
 
     fast: bool = True
@@ -106,6 +109,7 @@ class SimulateOptions:
     timeout_s: float | None = None
     mission_id: str | None = None
     verbose: bool = False
+    mpc_effort: int | None = None
 
 
 class SimulationError(RuntimeError):
@@ -173,6 +177,7 @@ def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -
         ValueError: the scenario cannot be simulated (no ``puff_truth``).
         SimulationError: the world process failed or the run timed out.
     """
+    t_begin = time.monotonic()
     o = options or SimulateOptions()
     if scenario.puff_truth is None:
         raise ValueError("puff_truth: required for simulate (the world needs a true release)")
@@ -201,7 +206,7 @@ def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -
     cp_pub = publisher(session, keys, "checkpoints")
     cmd_pub = publisher(session, keys, "command")
     table = mission_table(mission, endpoint, vids, fast=o.fast, speed=o.speed, plant=o.plant,
-                          verbose=o.verbose)
+                          verbose=o.verbose, mpc_effort=o.mpc_effort)
     sup = Supervisor(table, log_dir=o.log_dir)
     n_ticks = max(1, round(scenario.duration / scenario.mpc.dt))
     bar = None
@@ -217,6 +222,9 @@ def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -
     wall0 = time.monotonic()
     try:
         sup.start()
+        # the result's numerics load while the processes start (they are idle
+        # then, waiting for each other), not after the mission
+        threading.Thread(target=prefetch_numerics, name="prefetch", daemon=True).start()
         shown = 0
         while True:
             with c.lock:
@@ -278,7 +286,15 @@ def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -
     with c.lock:
         if c.first_tick_wall is not None and c.last_tick_wall is not None:
             c.col.wall_s = c.last_tick_wall - c.first_tick_wall
-        return build_result(scenario, c.col)
+        first = c.first_tick_wall
+        doc = build_result(scenario, c.col)
+    # the whole run, process start-up, shut-down and this result included
+    total = time.monotonic() - t_begin
+    simulated = doc["times"][-1] - doc["times"][0] if len(doc["times"]) > 1 else 0.0
+    doc["wall_total_s"] = total
+    doc["startup_s"] = first - t_begin if first is not None else None
+    doc["realtime_factor_total"] = simulated / total if total > 0 else None
+    return doc
 
 
 def edit_priorities(scenario: Scenario, t_s: float, priorities: dict[str, float]) -> CheckpointEdit:

@@ -110,16 +110,24 @@ def test_seeded_fast_run_is_reproducible(tmp_path: Path) -> None:
     assert r1["trajectories"] == r2["trajectories"]
     assert r1["theta_hat"] == r2["theta_hat"]
     assert r1["measurements"] == r2["measurements"] == 8
+    # run time: start-up and shut-down counted in the total RTF, not in the tick RTF
+    assert 0 < r1["startup_s"] < r1["wall_total_s"]
+    assert r1["wall_s"] < r1["wall_total_s"]
+    assert r1["realtime_factor_total"] < r1["realtime_factor"]
+    assert r1["agent_tick_cpu"]["n"] == r1["agent_step_cpu"]["n"] == 2 * 8
     other = run_simulation(sc.model_copy(update={"seed": 8}), _opts(tmp_path / "3"))
     assert other["theta_hat"] != r1["theta_hat"]  # the seed matters
 
 
-def test_seeded_fast_run_with_checkpoints_is_reproducible(tmp_path: Path) -> None:
+@pytest.mark.parametrize("effort", [None, 3])
+def test_seeded_fast_run_with_checkpoints_is_reproducible(tmp_path: Path,
+                                                         effort: int | None) -> None:
     """MILPs with binaries every step: --fast must not depend on wall-clock limits.
 
     The scenario's 60 ms budget is below what HiGHS needs for this MILP, so
     a wall-clock limit would make the plans depend on the machine's load; in
-    lockstep the MPC uses a deterministic work limit instead.
+    lockstep the MPC applies the heuristic's plan (default effort 0) or lets
+    HiGHS improve it up to a deterministic work limit (effort 3).
     """
     cps = [{"id": "c0", "position": [-20, 10, 10], "penalty": 20},
            {"id": "c1", "position": [15, -20, 10], "penalty": 10},
@@ -127,8 +135,8 @@ def test_seeded_fast_run_with_checkpoints_is_reproducible(tmp_path: Path) -> Non
     sc = small([quad("a", -10, -10), quad("b", 10, 10)], duration=8, checkpoints=cps,
                objectives={"waypoints": True, "checkpoints": True},
                mpc={"horizon": 6, "time_limit": 0.06})
-    r1 = run_simulation(sc, _opts(tmp_path / "1"))
-    r2 = run_simulation(sc, _opts(tmp_path / "2"))
+    r1 = run_simulation(sc, _opts(tmp_path / "1", mpc_effort=effort))
+    r2 = run_simulation(sc, _opts(tmp_path / "2", mpc_effort=effort))
     assert r1["first_visit"]  # checkpoints were planned and visited
     assert r1["trajectories"] == r2["trajectories"]
     assert r1["first_visit"] == r2["first_visit"]

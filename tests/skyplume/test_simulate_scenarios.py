@@ -48,6 +48,11 @@ def test_process_table_lists_the_world_and_one_agent_per_vehicle() -> None:
     assert t[2].argv[-4:] == ("uav1", "--zenoh", "tcp/127.0.0.1:7000", "--fast")
     slow = mission_table("m1", "tcp/127.0.0.1:7000", ["uav0"], fast=False, speed=4.0)
     assert slow[0].argv[-2:] == ("--speed", "4.0") and "--fast" not in slow[1].argv
+    effort = mission_table("m1", "tcp/127.0.0.1:7000", ["uav0"], fast=True, mpc_effort=3)
+    assert effort[1].argv[-3:] == ("--fast", "--mpc-effort", "3")
+    # the effort is a lockstep setting only
+    live = mission_table("m1", "tcp/127.0.0.1:7000", ["uav0"], fast=False, mpc_effort=3)
+    assert "--mpc-effort" not in live[1].argv
 
 
 def test_true_penalties_follow_the_trajectories_and_the_edits() -> None:
