@@ -1,25 +1,33 @@
 """Bench section ``simulate`` (DESIGN.md 2.5): real-time factor, agent step scaling, Zenoh.
 
 * ``table41_rtf`` / ``table41_rtf_point_mass``: real-time factor (simulated s per
-  wall s, from the first to the last tick) of ``simulate --fast`` for
-  ``scenarios/table41_both.json`` -- world process and both agents as
-  separate processes over Zenoh -- with the rotorpy and the point-mass plant.
+  wall s, from the first to the last tick: process start-up excluded) of
+  ``simulate --fast`` for ``scenarios/table41_both.json`` -- world process and
+  both agents as separate processes over Zenoh -- with the rotorpy and the
+  point-mass plant, at the agents' default fast-mode MPC effort. The
+  ``*_detail`` entries add the RTF with start-up and shut-down
+  (``rtf_total``: the whole ``run_simulation``), the start-up time, the
+  agents' step times and the load average before and after (the machine is
+  shared: wall times are inflated by the others' load, CPU times much less).
 * ``agent_step``: per-agent step time for 2, 5 and 10 quadrotors patrolling
   (checkpoints, ``max_subsystem = 3``, point-mass plant): wall time
-  ``{median, p95, max}`` and the agent thread's CPU time (``cpu``), which does
-  not grow with the number of processes sharing the cores; decentralization
-  should keep the CPU time flat as the team grows.
+  ``{median, p95, max}``, which on 2 cores grows with the number of processes
+  sharing them; the agent thread's CPU time per step (``cpu``) and the whole
+  agent process's CPU time per tick (``process_cpu``: zenoh threads decoding
+  the teammates' messages included), which do not -- decentralization should
+  keep them flat as the team grows (``cpu_p95_vs_2``: the ratio to 2 vehicles).
 * ``zenoh``: message rate and latency of ``State`` messages between two peer
   sessions through a router on loopback (registry keys and QoS).
 
-``--quick``: 6-s missions; the 2-vehicle scaling row is the point-mass
-Table 4.1 run (5 and 10 vehicles are left out); about 25 s.
+``--quick``: 6-s Table 4.1 missions; the scaling rows fly 10 s (2-vehicle row:
+the point-mass Table 4.1 run); about 45 s on a quiet machine.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import threading
 import time
 from pathlib import Path
@@ -53,7 +61,16 @@ def _team(n: int, duration: float) -> Any:
 def _run(scenario: Any, plant: str | None) -> dict[str, Any]:
     from skyplume.simulate.runner import SimulateOptions, run_simulation
 
-    return run_simulation(scenario, SimulateOptions(fast=True, plant=plant, timeout_s=3600))
+    load0 = os.getloadavg()[0]
+    doc = run_simulation(scenario, SimulateOptions(fast=True, plant=plant, timeout_s=3600))
+    doc["load_avg"] = [load0, os.getloadavg()[0]]
+    return doc
+
+
+def _step_row(doc: dict[str, Any], scenario: str) -> dict[str, Any]:
+    return {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
+            "process_cpu": doc.get("agent_tick_cpu", {}), "mpc": doc["solve_time"]["mpc"],
+            "scenario": scenario, "load_avg": doc["load_avg"]}
 
 
 def zenoh_rate_latency(*, n_messages: int, n_pings: int) -> dict[str, Any]:
@@ -140,7 +157,9 @@ def zenoh_rate_latency(*, n_messages: int, n_pings: int) -> dict[str, Any]:
 
 def run(*, quick: bool, progress: bool) -> dict[str, Any]:
     """The ``simulate`` section of BENCH.json."""
-    out: dict[str, Any] = {}
+    from agents.agent.process import AgentOptions
+
+    out: dict[str, Any] = {"mpc_effort": AgentOptions().fast_mpc_effort}
     dur = 6.0 if quick else None
     steps: dict[str, Any] = {}
     for key, plant in (("table41_rtf", None), ("table41_rtf_point_mass", "point_mass")):
@@ -148,21 +167,29 @@ def run(*, quick: bool, progress: bool) -> dict[str, Any]:
         out[key] = doc["realtime_factor"]
         out[f"{key}_detail"] = {
             "simulated_s": doc["times"][-1] if doc["times"] else 0.0, "wall_s": doc["wall_s"],
+            "rtf_total": doc["realtime_factor_total"], "wall_total_s": doc["wall_total_s"],
+            "startup_s": doc["startup_s"],
             "mpc": doc["solve_time"]["mpc"], "design": doc["solve_time"]["design"],
             "agent_step": doc["agent_step"], "agent_step_cpu": doc["agent_step_cpu"],
-            "plant": plant or "rotorpy"}
+            "agent_process_cpu": doc["agent_tick_cpu"], "plant": plant or "rotorpy",
+            "load_avg": doc["load_avg"]}
         if quick and plant == "point_mass":  # quick: the 2-vehicle row is this run
-            steps["2"] = {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
-                          "mpc": doc["solve_time"]["mpc"], "scenario": "table41_both"}
+            steps["2"] = _step_row(doc, "table41_both")
         if progress:
-            print(f"simulate {key}: RTF {doc['realtime_factor']:.2f}", flush=True)
-    for n in (() if quick else (2, 5, 10)):
-        doc = _run(_team(n, 20.0), "point_mass")
-        steps[str(n)] = {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
-                         "mpc": doc["solve_time"]["mpc"], "scenario": f"patrol_{n}uav"}
+            print(f"simulate {key}: RTF {doc['realtime_factor']:.2f} "
+                  f"({doc['realtime_factor_total']:.2f} with start-up), "
+                  f"load {doc['load_avg'][0]:.1f}", flush=True)
+    for n in ((5, 10) if quick else (2, 5, 10)):
+        doc = _run(_team(n, 10.0 if quick else 20.0), "point_mass")
+        steps[str(n)] = _step_row(doc, f"patrol_{n}uav")
         if progress:
             print(f"simulate agent_step {n}: p95 {doc['agent_step']['p95']:.3f} s wall, "
-                  f"{doc['agent_step_cpu']['p95']:.3f} s cpu", flush=True)
+                  f"{doc['agent_step_cpu']['p95']:.3f} s cpu, load {doc['load_avg'][0]:.1f}",
+                  flush=True)
+    base = steps.get("2", {}).get("cpu", {}).get("p95")
+    for row in steps.values():
+        p95 = row["cpu"].get("p95")
+        row["cpu_p95_vs_2"] = p95 / base if base and p95 is not None else None
     out["agent_step"] = steps
     out["zenoh"] = zenoh_rate_latency(n_messages=2000 if quick else 20000,
                                       n_pings=100 if quick else 1000)
