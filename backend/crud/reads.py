@@ -49,8 +49,10 @@ def _raw(text: str | bytes | None) -> msgspec.Raw | None:
     return msgspec.Raw(text)
 
 
+@lru_cache(maxsize=4096)
 def _sqlite_utc(text: str | None) -> datetime | None:
-    # SQLAlchemy stores "YYYY-MM-DD HH:MM:SS.ffffff" (UTC, no offset) in SQLite
+    # SQLAlchemy stores "YYYY-MM-DD HH:MM:SS.ffffff" (UTC, no offset) in SQLite. Cached:
+    # the rows of one ingest batch share their received_at.
     if text is None:
         return None
     value = datetime.fromisoformat(text)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sqlalchemy import Connection, Table, select
+from sqlalchemy import Connection, Table, bindparam, select
 from sqlalchemy.orm import Session
 
 from backend.core.security import Role, digests_equal, hash_token, new_token
@@ -43,13 +43,13 @@ class TokenIdentity:
 
 _TOKENS: Table = ApiToken.__table__  # type: ignore[assignment]
 _IDENTIFY = select(_TOKENS.c.id, _TOKENS.c.name, _TOKENS.c.role, _TOKENS.c.token_hash,
-                   _TOKENS.c.revoked_at)
+                   _TOKENS.c.revoked_at).where(_TOKENS.c.token_hash == bindparam("digest"))
 
 
 def identify_token(db: Session | Connection, secret: str) -> TokenIdentity | None:
     """:func:`find_token` as one Core query (the per-request check; no ORM object)."""
     digest = hash_token(secret)
-    row = db.execute(_IDENTIFY.where(_TOKENS.c.token_hash == digest)).first()
+    row = db.execute(_IDENTIFY, {"digest": digest}).first()
     if row is None or row.revoked_at is not None or not digests_equal(row.token_hash, digest):
         return None
     return TokenIdentity(id=row.id, name=row.name, role=Role(row.role))
