@@ -9,6 +9,9 @@ each owning some vehicles and publishing their states back to back with
 congestion control BLOCK, so the rate measured is the bridge's capacity, not
 the publishers' drop policy. Rate = rows stored / (first publish -> last row
 committed); ``lost`` = sent - stored (target 0). Target >= 10,000 msg/s.
+``bridge_cpu_us_per_msg`` is the bridge process's CPU per stored message (the
+number to compare across loaded machines; the database server's own CPU is
+not in it).
 PostgreSQL is the local server of ``SKYPLUME_BENCH_POSTGRES`` (default
 ``postgresql://postgres@127.0.0.1:5432``; a scratch database is created and
 dropped); unreachable -> ``postgres_msgs_per_s: null`` with the reason.
@@ -170,6 +173,8 @@ def ingest_once(url: str, *, vehicles: int, publishers: int, n_each: int,
                 time.sleep(0.05)
             time.sleep(0.5)  # subscriptions reach the publishers
             stored0 = bridge.writer.stats.stored
+            load0 = os.getloadavg()[0]
+            cpu0 = time.process_time()  # this process is the bridge (+ this idle poll loop)
             go.set()
             t_go = time.perf_counter()
             total = vehicles * n_each
@@ -183,6 +188,7 @@ def ingest_once(url: str, *, vehicles: int, publishers: int, n_each: int,
                     break
                 time.sleep(0.005)
             t_done = last_change
+            cpu_s = time.process_time() - cpu0
             done.set()
             results = [out.get(timeout=30) for _ in procs]
             for p in procs:
@@ -196,6 +202,8 @@ def ingest_once(url: str, *, vehicles: int, publishers: int, n_each: int,
             return {"msgs_per_s": in_db / elapsed, "sent": sent, "stored": in_db,
                     "lost": sent - in_db, "seconds": elapsed, "publish_seconds": pub_s,
                     "vehicles": vehicles, "publishers": publishers,
+                    "bridge_cpu_us_per_msg": round(1e6 * cpu_s / max(in_db, 1), 1),
+                    "loadavg_1min_at_start": round(load0, 2),
                     "batches": bridge.writer.stats.batches,
                     "duplicates": bridge.writer.stats.duplicates}
         finally:
@@ -215,7 +223,9 @@ def run_ingest(*, quick: bool, progress: bool) -> dict[str, Any]:
         out["sqlite_msgs_per_s"] = round(r["msgs_per_s"], 1)
         out["sqlite"] = r
         if progress:
-            print(f"ingest sqlite: {r['msgs_per_s']:.0f} msg/s, lost {r['lost']}", file=sys.stderr)
+            print(f"ingest sqlite: {r['msgs_per_s']:.0f} msg/s, lost {r['lost']}, bridge CPU "
+                  f"{r['bridge_cpu_us_per_msg']} us/msg, load {r['loadavg_1min_at_start']}",
+                  file=sys.stderr)
     pg_url, drop, why = _pg_database()
     if pg_url is None:
         out["postgres_msgs_per_s"] = None
@@ -226,8 +236,9 @@ def run_ingest(*, quick: bool, progress: bool) -> dict[str, Any]:
             out["postgres_msgs_per_s"] = round(r["msgs_per_s"], 1)
             out["postgres"] = r
             if progress:
-                print(f"ingest postgres: {r['msgs_per_s']:.0f} msg/s, lost {r['lost']}",
-                      file=sys.stderr)
+                print(f"ingest postgres: {r['msgs_per_s']:.0f} msg/s, lost {r['lost']}, bridge "
+                      f"CPU {r['bridge_cpu_us_per_msg']} us/msg, load "
+                      f"{r['loadavg_1min_at_start']}", file=sys.stderr)
         finally:
             drop()
     out["target_msgs_per_s"] = 10000
