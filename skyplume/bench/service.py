@@ -431,7 +431,10 @@ def run_rest(*, quick: bool, progress: bool) -> dict[str, Any]:
                 time.sleep(0.1)
             ctx = mp.get_context("spawn")
             runs: dict[str, dict[str, Any]] = {}
-            for name, period_s, secs, warm in (("polling", 1.0 / POLL_HZ, seconds, 1.0),
+            # a cold server builds FastAPI's route contexts and SQLAlchemy's statement
+            # caches on first use: one discarded closed-loop second warms them
+            for name, period_s, secs, warm in (("warm_up", 0.0, 1.0, 0.0),
+                                               ("polling", 1.0 / POLL_HZ, seconds, 1.0),
                                                ("closed_loop", 0.0, closed_s, 0.5)):
                 q = ctx.Queue()
                 kwargs = {"clients": clients, "seconds": secs, "warmup_s": warm,
