@@ -10,7 +10,7 @@
   agents' step times and the load average before and after (the machine is
   shared: wall times are inflated by the others' load, CPU times much less).
 * ``agent_step``: per-agent step time for 2, 5 and 10 quadrotors patrolling
-  (checkpoints, ``max_subsystem = 3``, point-mass plant): wall time
+  the same 10 checkpoints (``max_subsystem = 3``, point-mass plant): wall time
   ``{median, p95, max}``, which on 2 cores grows with the number of processes
   sharing them; the agent thread's CPU time per step (``cpu``) and the whole
   agent process's CPU time per tick (``process_cpu``: zenoh threads decoding
@@ -52,7 +52,9 @@ def _team(n: int, duration: float) -> Any:
 
     doc = json.loads((SCENARIOS / "patrol_10uav_20cp.json").read_text())
     doc["vehicles"] = doc["vehicles"][:n]
-    doc["checkpoints"] = doc["checkpoints"][: 2 * n]
+    # the same 10 checkpoints for every team size: the MPC's work grows with the
+    # checkpoints (2n checkpoints doubled the 10-vehicle step), the row with the team
+    doc["checkpoints"] = doc["checkpoints"][:10]
     doc["duration"] = duration
     doc["name"] = f"patrol-{n}uav"
     return parse_scenario(doc)
