@@ -142,28 +142,46 @@ def true_penalties(times: Sequence[float], positions: Mapping[str, Mapping[float
 
 def separations(times: Sequence[float], positions: Mapping[str, Mapping[float, Sequence[float]]],
                 *, d_col_m: float) -> tuple[float, int]:
-    """Minimum pairwise distance [m] over the ticks and the number of collisions.
+    """Minimum pairwise distance [m] and the number of collisions.
 
-    A collision is a pair coming closer than ``d_col_m`` (counted once per
-    entry, not per tick spent inside).
+    The positions are sampled once per tick (dt, 1 s in the shipped
+    scenarios); between two ticks each vehicle is taken to fly the straight
+    segment between its samples, and the closest approach of the two
+    segments at equal times counts. Samples alone miss passes between ticks:
+    two fixed-wings closing at 38 m/s can be 20 m apart at both ticks and
+    meet in between. A collision is a pair coming closer than ``d_col_m``
+    (counted once per entry, not per tick spent inside).
     """
     vids = sorted(positions)
     best = math.inf
     count = 0
     inside: set[tuple[str, str]] = set()
+    prev_t: float | None = None
     for t in times:
         here = [(v, np.asarray(positions[v][t], float)) for v in vids if t in positions[v]]
         for i in range(len(here)):
             for j in range(i + 1, len(here)):
-                d = float(np.linalg.norm(here[i][1] - here[j][1]))
-                best = min(best, d)
                 pair = (here[i][0], here[j][0])
-                if d < d_col_m:
-                    if pair not in inside:
-                        count += 1
-                        inside.add(pair)
+                r1 = here[i][1] - here[j][1]
+                d_end = float(np.linalg.norm(r1))
+                d = d_end
+                if prev_t is not None and all(prev_t in positions[v] for v in pair):
+                    r0 = (np.asarray(positions[pair[0]][prev_t], float)
+                          - np.asarray(positions[pair[1]][prev_t], float))
+                    dr = r1 - r0
+                    dd = float(dr @ dr)
+                    s = min(1.0, max(0.0, -float(r0 @ dr) / dd)) if dd > 0.0 else 0.0
+                    d = min(d_end, float(np.linalg.norm(r0 + s * dr)))
+                else:
+                    inside.discard(pair)  # not both flying at the previous tick
+                best = min(best, d)
+                if d < d_col_m and pair not in inside:
+                    count += 1
+                if d_end < d_col_m:
+                    inside.add(pair)
                 else:
                     inside.discard(pair)
+        prev_t = t
     return best, count
 
 
@@ -281,12 +299,13 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
 
 def plot_summary(doc: Mapping[str, Any], path: Path) -> Path:
     """PNG with trajectories (x-y), RMSE vs Cramer-Rao RMSE and penalties over time."""
-    import matplotlib
+    # a bare Agg figure: no pyplot (its import and figure manager cost seconds
+    # on a loaded machine), fixed margins instead of tight_layout
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig = Figure(figsize=(15, 4.5))
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.12, top=0.86, wspace=0.22)
+    ax = fig.subplots(1, 3)
     for vid, tr in doc["trajectories"].items():
         a = np.asarray(tr, dtype=float).reshape(-1, 4)
         if a.size:
@@ -315,7 +334,5 @@ def plot_summary(doc: Mapping[str, Any], path: Path) -> Path:
     ax[2].legend()
     fig.suptitle(f"{doc.get('name', '')}  (RTF {doc.get('realtime_factor') or float('nan'):.1f}, "
                  f"lost: {', '.join(doc.get('vehicles_lost', {})) or 'none'})")
-    fig.tight_layout()
     fig.savefig(path, dpi=90)
-    plt.close(fig)
     return path
