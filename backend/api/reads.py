@@ -13,12 +13,13 @@ times a second, so these endpoints skip the general machinery:
   again (the model still documents the shape in OpenAPI, and the tests check
   the bodies against it).
 
-Where the work runs: SQLite reads are local, short (well under a millisecond)
-and never wait for the ingest writer (WAL readers do not block), so they run
-on the event loop itself -- on two cores a worker-thread hop per request costs
-more (the GIL handoffs between the loop and the pool) than the query. Other
-databases are a network round trip away: their reads go to the thread pool,
-one hop per request.
+Where the work runs: small SQLite reads (a mission, a page of up to
+:data:`INLINE_MAX_ROWS` rows) are local, short (well under a millisecond) and
+never wait for the ingest writer (WAL readers do not block), so they run on
+the event loop itself -- on two cores a worker-thread hop per request costs
+more (the GIL handoffs between the loop and the pool) than the query. Larger
+pages, and every read of a database a network round trip away (PostgreSQL),
+go to the thread pool: one hop per request.
 """
 
 from __future__ import annotations
@@ -53,14 +54,20 @@ def engine_of(request: Request) -> Engine:
     return engine
 
 
-async def run_read(request: Request, work: Callable[[Connection], T]) -> T:
-    """Run ``work`` on a fresh connection: inline for SQLite, in the thread pool otherwise."""
+#: Pages of at most this many rows are read inline on SQLite; larger ones (tens of
+#: milliseconds) go to the thread pool so they do not hold up the other requests.
+INLINE_MAX_ROWS = 500
+
+
+async def run_read(request: Request, work: Callable[[Connection], T], *,
+                   small: bool = True) -> T:
+    """Run ``work`` on a fresh connection: inline for small SQLite reads, else in the pool."""
     engine = engine_of(request)
 
     def call() -> T:
         with engine.connect() as conn:
             return work(conn)
 
-    if engine.dialect.name == "sqlite":
+    if small and engine.dialect.name == "sqlite":
         return call()
     return await run_in_threadpool(call)

@@ -21,7 +21,7 @@ from sqlalchemy import Connection
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.api.deps import MissionId, ReadAuth, ReadAuthDep, ReaderDep, SessionDep
-from backend.api.reads import JsonBytes, encode, run_read
+from backend.api.reads import INLINE_MAX_ROWS, JsonBytes, encode, run_read
 from backend.api.responses import READ
 from backend.crud import data as crud
 from backend.crud import reads
@@ -93,7 +93,7 @@ async def _stream_page(
         # the body the route's response_model documents, encoded once
         return encode(_PageBody([row(*r) for r in rows], next_cursor))
 
-    return JsonBytes(await run_read(request, work))
+    return JsonBytes(await run_read(request, work, small=limit <= INLINE_MAX_ROWS))
 
 
 @router.get("/telemetry", response_model=Page[TelemetryPublic], responses=READ)
