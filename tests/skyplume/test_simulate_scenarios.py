@@ -1,13 +1,19 @@
-"""The shipped scenarios, the process table and the pure parts of the result document."""
+"""The shipped scenarios (parsed, and simulated end to end for a few seconds), the process
+table and the pure parts of the result document."""
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 from agents.protocol.messages import CheckpointSpec
-from agents.protocol.scenario import parse_scenario
+from agents.protocol.scenario import Scenario, parse_scenario
+from skyplume.cli import main
 from skyplume.simulate.processes import mission_table
 from skyplume.simulate.result import separations, true_penalties
 
@@ -19,11 +25,105 @@ REQUIRED = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.json")), ids=lambda p: p.stem)
-def test_every_shipped_scenario_parses_and_can_be_simulated(path: Path) -> None:
+SHIPPED = sorted(SCENARIOS.glob("*.json"))
+# DESIGN.md 2.3
+RESULT_KEYS = {"times", "rmse", "theta_hat", "theta_true", "crlb_rmse", "penalty_max",
+               "penalty_mean", "min_separation", "collisions", "measurements", "solve_time",
+               "trajectories", "realtime_factor"}
+E2E_DURATION_S = 6.0  # simulated; 3 measurement rounds at dt_m = 2 s
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_scenario_parses_with_a_truth_and_an_objective(path: Path) -> None:
     sc = parse_scenario(path.read_text())
     assert sc.puff_truth is not None
     assert sc.objectives.waypoints or sc.checkpoints
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check_result(sc: Scenario, doc: dict[str, Any], duration: float) -> None:
+    """A complete and sane result document of a short run of ``sc``."""
+    assert RESULT_KEYS <= set(doc), RESULT_KEYS - set(doc)
+    dt = sc.mpc.dt
+    n = round(duration / dt) + 1
+    assert doc["times"] == pytest.approx([k * dt for k in range(n)])
+    for key in ("rmse", "theta_hat", "crlb_rmse", "penalty_max", "penalty_mean"):
+        assert len(doc[key]) == n, key
+    truth = sc.puff_truth
+    assert truth is not None
+    assert doc["theta_true"] == [truth.Q, truth.Kx, truth.x0, truth.y0, truth.z0, truth.t0]
+    assert all(_finite(r) and r >= 0 for r in doc["rmse"])
+    assert all(len(th) == 6 and all(_finite(x) for x in th) for th in doc["theta_hat"])
+    # the bound is None while the information is singular; information only grows, so
+    # once finite it stays finite
+    crlb = doc["crlb_rmse"]
+    assert all(c is None or (_finite(c) and c > 0) for c in crlb)
+    known = [c is not None for c in crlb]
+    assert known == sorted(known)
+    # every vehicle measures every dt_m (the tick at t = duration ends the run)
+    rounds = math.ceil(duration / sc.sensor.dt_m - 1e-9)
+    assert doc["measurements"] == len(sc.vehicles) * rounds
+    # penalties: the scenario's checkpoints, finite, never negative
+    cp_ids = {c.id for c in sc.checkpoints}
+    for pmax, pmean in zip(doc["penalty_max"], doc["penalty_mean"], strict=True):
+        assert _finite(pmax) and _finite(pmean) and 0 <= pmean <= pmax
+    if cp_ids:
+        assert all(set(p) == cp_ids for p in doc["penalties"])
+        assert doc["penalty_max"][0] == max(c.penalty for c in sc.checkpoints)
+    else:
+        assert not any(doc["penalty_max"])
+    # solve times: every agent ran its MPC at every step; designs only with waypoints
+    mpc = doc["solve_time"]["mpc"]
+    assert mpc["n"] == len(sc.vehicles) * (n - 1)
+    assert all(_finite(mpc[k]) and mpc[k] >= 0 for k in ("median", "p95", "max"))
+    design = doc["solve_time"]["design"]
+    designs = sc.objectives.waypoints and any(v.role == "sensor" for v in sc.vehicles)
+    assert (design["n"] > 0) == designs
+    if designs:
+        assert all(_finite(design[k]) and design[k] >= 0 for k in ("median", "p95", "max"))
+    # every vehicle flew the whole run, inside the domain, and moved
+    assert set(doc["trajectories"]) == {v.id for v in sc.vehicles}
+    box = np.array([sc.domain.x, sc.domain.y, sc.domain.z], dtype=float)
+    for v in sc.vehicles:
+        tr = np.asarray(doc["trajectories"][v.id], dtype=float)
+        assert tr.shape == (n, 4), v.id
+        assert np.all(np.isfinite(tr)), v.id
+        assert tr[:, 0] == pytest.approx(doc["times"])
+        assert tr[0, 1:] == pytest.approx(v.start, abs=1e-6)
+        assert np.all(tr[:, 1:] >= box[:, 0] - 1.0) and np.all(tr[:, 1:] <= box[:, 1] + 1.0), v.id
+        path = float(np.linalg.norm(np.diff(tr[:, 1:], axis=0), axis=1).sum())
+        assert path > 1.0, f"{v.id} did not move ({path:.2f} m)"
+    # no collisions, no losses, every process exited cleanly
+    assert doc["collisions"] == 0
+    if len(sc.vehicles) > 1:
+        assert _finite(doc["min_separation"]) and doc["min_separation"] >= sc.mpc.d_col
+    else:
+        assert doc["min_separation"] is None
+    assert doc["vehicles_lost"] == {}
+    assert doc["exits"] == {"world": 0, **{f"agent:{v.id}": 0 for v in sc.vehicles}}
+    assert _finite(doc["realtime_factor"]) and doc["realtime_factor"] > 0
+    assert set(doc["measurements_per_vehicle"]) == {v.id for v in sc.vehicles}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_scenario_simulates_end_to_end(path: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """``skyplume simulate`` on the shipped file, cut to a few seconds, point-mass quadrotors
+    (fixed-wings fly their own plant): the full cost is measured in docs/scenarios.md."""
+    out = tmp_path / f"{path.stem}.json"
+    rc = main(["simulate", str(path), "--out", str(out), "--fast", "--plant", "point_mass",
+               "--duration", str(E2E_DURATION_S), "--timeout", "300", "--no-progress",
+               "--log-dir", str(tmp_path / "logs")])
+    assert rc == 0, capsys.readouterr().err
+    assert out.with_suffix(".png").stat().st_size > 0
+    doc = json.loads(out.read_text())  # strict JSON: NaN would not parse back as a number
+    sc = parse_scenario(path.read_text())
+    assert doc["name"] == sc.name
+    _check_result(sc, doc, E2E_DURATION_S)
 
 
 def test_the_thesis_cases_are_all_shipped() -> None:
@@ -73,6 +173,20 @@ def test_separation_counts_each_close_approach_once() -> None:
            "b": {0.0: (10, 0, 10), 1.0: (1, 0, 10), 2.0: (1.5, 0, 10), 3.0: (9, 0, 10)}}
     d, n = separations(times, pos, d_col_m=2.0)
     assert d == pytest.approx(1.0) and n == 1
+
+
+def test_separation_sees_a_pass_between_ticks() -> None:
+    # head-on: 20 m apart at both ticks, 1 m apart half-way (straight segments between samples)
+    times = [0.0, 1.0, 2.0]
+    pos: dict[str, dict[float, tuple[float, float, float]]] = {
+        "a": {0.0: (-10, 0, 10), 1.0: (10, 0, 10), 2.0: (30, 0, 10)},
+        "b": {0.0: (10, 1, 10), 1.0: (-10, 1, 10), 2.0: (-30, 1, 10)}}
+    d, n = separations(times, pos, d_col_m=2.0)
+    assert d == pytest.approx(1.0) and n == 1
+    # a vehicle missing at a tick (lost): no segment across the gap
+    del pos["b"][1.0]
+    d, n = separations(times, pos, d_col_m=2.0)
+    assert d == pytest.approx(float(np.hypot(20, 1))) and n == 0
 
 
 def test_ch4_summary_averages_runs_per_variant() -> None:
