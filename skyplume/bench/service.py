@@ -324,6 +324,8 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
         try:
             while True:
                 if period_s > 0:
+                    if tick >= t_end:
+                        return
                     wait = tick - time.perf_counter()
                     if wait > 0:
                         await asyncio.sleep(wait)
@@ -358,7 +360,8 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
         marks["load"] = os.getloadavg()[0]
 
     await asyncio.gather(meter(), *(client(i) for i in range(clients)))
-    wall = time.perf_counter() - marks["t0"]
+    # the measured window: requests scheduled (polling) or sent (closed loop) in it
+    wall = max(time.perf_counter() - marks["t0"], seconds) if period_s == 0 else seconds
     n = sum(len(v) for v in lat.values())
     every = lat["mission"] + lat["telemetry"]
     out = {
