@@ -109,6 +109,10 @@ class MpcSettings:
             step 1 (soft, :func:`~agents.control.terms.collision.add_first_step_robustness`;
             needs ``inter_sample``).
         robust_weight: cost per metre of violating those conditions.
+        robust_coast_teammate: the teammate in the coasting condition: its
+            state as this plan predicts it (``"predicted"``) or the worst point
+            of its reachable box, coasting on at its measured velocity
+            (``"current"``, each vehicle leaves a collision course by itself).
         comm_range_m: communication range d_com [m] for the subsystem.
         delta_p: penalty increase per step Delta p (scaled by priority, 4.2).
         effort_weight: q_u of the L1 control effort (0: no term).
@@ -190,6 +194,7 @@ class MpcSettings:
     robust_slack_tol_m: float = 0.01
     heuristic_candidates: int = 1
     heuristic_share: float = 0.5
+    robust_coast_teammate: Literal["predicted", "current"] = "predicted"
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
@@ -204,6 +209,9 @@ class MpcSettings:
             raise ValueError(f"mip_work_checks must be >= 1 or None, got {self.mip_work_checks}")
         if self.collision not in ("hard", "soft", "off"):
             raise ValueError(f"collision must be hard/soft/off, got {self.collision!r}")
+        if self.robust_coast_teammate not in ("predicted", "current"):
+            raise ValueError("robust_coast_teammate must be predicted/current, got "
+                             f"{self.robust_coast_teammate!r}")
         if self.heuristic_candidates < 1:
             raise ValueError(f"heuristic_candidates must be >= 1, got {self.heuristic_candidates}")
         if not 0.0 <= self.heuristic_share <= 1.0:
@@ -958,7 +966,8 @@ class MpcController:
             if st.inter_sample and st.robust_first_step:
                 add_first_step_robustness(prob, sep, d_col_m=st.d_col_m,
                                           margin_m=st.collision_margin_m,
-                                          weight=st.robust_weight)
+                                          weight=st.robust_weight,
+                                          coast_teammate=st.robust_coast_teammate)
         if st.effort_weight > 0:
             add_effort(prob, weight=st.effort_weight)
         for term in extra_terms:

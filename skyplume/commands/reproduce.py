@@ -21,6 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget-clock", choices=("wall", "cpu"), default="wall",
                    help="clock of the MPC time budget (patrol): wall, or this process' CPU "
                         "time on a machine shared with other jobs")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="worker processes for the seeds (patrol; use with --budget-clock cpu)")
     p.add_argument("--out", type=Path, default=Path("docs/results"), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 

@@ -368,15 +368,32 @@ def run(args: argparse.Namespace) -> list[Path]:
         from tqdm import tqdm
 
         bar = tqdm(total=n_steps * n_seeds, desc=f"patrol {n_v} uav", unit="step")
-    results = []
+    jobs = max(1, int(getattr(args, "jobs", None) or 1))
+    results: list[PatrolResult] = []
     loads: list[float] = []
     try:
-        for s in range(n_seeds):
+        if jobs == 1:
+            for s in range(n_seeds):
+                loads.append(os.getloadavg()[0])
+                results.append(run_patrol(n_v, seed=base + s, settings=settings,
+                                          duration_s=duration, budget_clock=budget_clock,
+                                          progress=None if bar is None else bar.update))
+                loads.append(os.getloadavg()[0])
+        else:
+            # seeds in worker processes (with --budget-clock cpu the results do
+            # not depend on how many run at once; wall-clock budgets do)
+            from concurrent.futures import ProcessPoolExecutor
+
             loads.append(os.getloadavg()[0])
-            results.append(run_patrol(n_v, seed=base + s, settings=settings,
-                                      duration_s=duration, budget_clock=budget_clock,
-                                      progress=None if bar is None else bar.update))
-            loads.append(os.getloadavg()[0])
+            with ProcessPoolExecutor(max_workers=min(jobs, n_seeds)) as pool:
+                futs = [pool.submit(run_patrol, n_v, seed=base + s, settings=settings,
+                                    duration_s=duration, budget_clock=budget_clock)
+                        for s in range(n_seeds)]
+                for fut in futs:
+                    results.append(fut.result())
+                    loads.append(os.getloadavg()[0])
+                    if bar is not None:
+                        bar.update(n_steps)
     finally:
         if bar is not None:
             bar.close()

@@ -430,6 +430,7 @@ def add_first_step_robustness(
     d_col_m: float,
     margin_m: float = 0.0,
     weight: float = 1.0e4,
+    coast_teammate: Literal["predicted", "current"] = "predicted",
 ) -> FirstStepRobustness:
     """Make the own first move safe whatever the teammates decide (soft).
 
@@ -452,6 +453,16 @@ def add_first_step_robustness(
       the following second, so the box condition above can be met again
       (accelerating along ``g`` cancels the teammate's box when both have the
       same ``u_max``).
+
+    With ``coast_teammate="current"`` the coasting condition does not use the
+    teammate's *predicted* step-1 state (which this vehicle's plan chooses, and
+    the teammate's own plan need not follow) but the worst point of its
+    reachable box at step 1 coasting on with its measured velocity:
+    ``g . (p_0^1 + dt v_0^1) + s'_j >= g . (p_j + 2 dt v_j) + dt^2/2 sum_a |g_a|
+    u_max,j,a + d_col + margin + m_gamma`` -- each vehicle then leaves the
+    collision course by its own move (seen in the 4-vehicle patrol: two plans
+    with zero slack, each predicting the other to swerve, 23.7 m -> 9.1 m ->
+    2.1 m).
 
     The slacks ``s_j, s'_j >= 0`` cost ``weight`` per metre, so the model stays
     feasible when the measured state is already too close; with zero slack the
@@ -521,15 +532,26 @@ def add_first_step_robustness(
             have = np.flatnonzero(bd >= 0)
             if have.size:
                 sc = milp.add_var(lb=0.0, ub=INF_SLACK)
-                cols = np.r_[own.pos[1], vj.pos[1], own.vel[1], vj.vel[1], sc]
-                idx, cof, bins = [], [], []
-                for gi in have:
-                    gv = sign * g[gi]
-                    idx.append(cols)
-                    cof.append(np.r_[gv, -gv, dt * gv, -dt * gv, 1.0])
-                    bins.append(bd[gi])
+                idx, cof, bins, need_c = [], [], [], []
+                if coast_teammate == "current":
+                    cols = np.r_[own.pos[1], own.vel[1], sc]
+                    for gi in have:
+                        gv = sign * g[gi]
+                        idx.append(cols)
+                        cof.append(np.r_[gv, dt * gv, 1.0])
+                        bins.append(bd[gi])
+                        need_c.append(base[gi] + float(gv @ (pj + 2.0 * dt * vjv))
+                                      + 0.5 * dt * dt * float(box[gi]))
+                else:
+                    cols = np.r_[own.pos[1], vj.pos[1], own.vel[1], vj.vel[1], sc]
+                    for gi in have:
+                        gv = sign * g[gi]
+                        idx.append(cols)
+                        cof.append(np.r_[gv, -gv, dt * gv, -dt * gv, 1.0])
+                        bins.append(bd[gi])
+                        need_c.append(base[gi])
                 milp.add_implication(np.asarray(bins), np.asarray(idx), -np.asarray(cof),
-                                     base[have], when=0)
+                                     np.asarray(need_c), when=0)
                 problem.add_objective(ROBUST_TERM, np.array([sc]), float(weight))
         s_box.append(sb)
         s_coast.append(sc)
