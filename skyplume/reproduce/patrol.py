@@ -74,6 +74,10 @@ def table41_settings(n_vehicles: int = 2, *, accel_noise_m_s2: float = ACCEL_NOI
     The subsystem holds every vehicle (``max_subsystem = n_vehicles``, at least
     the DESIGN default 3), so the 4-vehicle case is the hardest MILP. The
     collision margin is :func:`noise_margin_m` of the plant noise (4 sigma).
+    Six ranked heuristic candidates (``heuristic_share = 0.7``) and the
+    coasting condition against the teammates' current states
+    (``robust_coast_teammate = "current"``); the MpcSettings defaults keep
+    one candidate and the predicted teammate state.
     """
     kw: dict[str, Any] = dict(dt_s=1.0, horizon=10, n_d=8, d_check_m=5.0, d_col_m=2.0,
                               q1=2.0, q2=1.0, q3=2000.0, q4=2000.0,
@@ -82,7 +86,13 @@ def table41_settings(n_vehicles: int = 2, *, accel_noise_m_s2: float = ACCEL_NOI
                               inter_sample=True,
                               collision_margin_m=noise_margin_m(accel_noise_m_s2, 1.0),
                               domain_lb_m=(-500.0, -500.0, 0.0),
-                              domain_ub_m=(500.0, 500.0, 250.0))
+                              domain_ub_m=(500.0, 500.0, 250.0),
+                              # six ranked MIP-start candidates within 70 % of
+                              # the budget, compared by the true objective; the
+                              # coasting condition against the teammates'
+                              # current states (docs/numerics.md)
+                              heuristic_candidates=6, heuristic_share=0.7,
+                              robust_coast_teammate="current")
     kw.update(overrides)
     return MpcSettings(**kw)
 
@@ -292,6 +302,12 @@ def summarize(results: Sequence[PatrolResult], *, n_vehicles: int,
             "n_d": settings.n_d, "d_check_m": settings.d_check_m, "max_subsystem":
             settings.max_subsystem, "collision": settings.collision,
             "visit_margin_m": settings.visit_margin_m, "heuristic": settings.heuristic,
+            "heuristic_candidates": settings.heuristic_candidates,
+            "heuristic_share": settings.heuristic_share,
+            "robust_coast_teammate": settings.robust_coast_teammate,
+            "robust_slack_tol_m": settings.robust_slack_tol_m,
+            "safety_filter": settings.safety_filter,
+            "collision_margin_m": settings.collision_margin_m,
         },
         "series": {
             "times": first.times_s.tolist(),
