@@ -26,8 +26,8 @@ cores). Two runs, each bounded in time:
 - ``polling`` (the headline ``p50_ms``/``p99_ms``): each client polls at
   :data:`POLL_HZ` (an operator console) with a random phase, so 200 req/s are
   offered; latency counts from the scheduled send time (a late send is charged
-  to the server). ``offered_req_per_s`` / ``achieved_req_per_s`` / ``late_sends``
-  say whether the server kept up.
+  to the server). ``achieved_req_per_s`` (answers completed inside the measured
+  window) and ``late_sends`` say whether the server kept up.
 - ``closed_loop``: no think time -- saturation. The throughput is the
   capacity; latency there is queueing (50 requests in flight, about 50 x the
   service time), not a service time.
@@ -310,6 +310,7 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
     lat: dict[str, list[float]] = {"mission": [], "telemetry": []}
     errors = 0
     late = 0
+    in_window = 0  # answers completed inside the measured window
     rng = random.Random(1)
     t_start = time.perf_counter()
     t_measure = t_start + warmup_s
@@ -317,7 +318,7 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
     marks: dict[str, float] = {}
 
     async def client(i: int) -> None:
-        nonlocal errors, late
+        nonlocal errors, late, in_window
         reader, writer = await asyncio.open_connection("127.0.0.1", port)
         k = i
         tick = time.perf_counter() + rng.random() * period_s
@@ -344,11 +345,13 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
                     if line[:15].lower() == b"content-length:":
                         length = int(line[15:])
                 await reader.readexactly(length)
-                dt = time.perf_counter() - t0
+                t_done = time.perf_counter()
                 if not head.startswith(b"HTTP/1.1 200"):
                     errors += 1
                 elif t0 >= t_measure:
-                    lat[kind].append(dt)
+                    lat[kind].append(t_done - t0)
+                    if t_done <= t_end:
+                        in_window += 1
                 k += 1
         finally:
             writer.close()
@@ -360,8 +363,6 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
         marks["load"] = os.getloadavg()[0]
 
     await asyncio.gather(meter(), *(client(i) for i in range(clients)))
-    # the measured window: requests scheduled (polling) or sent (closed loop) in it
-    wall = max(time.perf_counter() - marks["t0"], seconds) if period_s == 0 else seconds
     n = sum(len(v) for v in lat.values())
     every = lat["mission"] + lat["telemetry"]
     out = {
@@ -372,14 +373,14 @@ async def _load(port: int, token: str, mid: int, *, clients: int, seconds: float
         "telemetry_p50_ms": round(_pct(lat["telemetry"], 50), 2),
         "telemetry_p99_ms": round(_pct(lat["telemetry"], 99), 2),
         "requests": n, "errors": errors,
-        "achieved_req_per_s": round(n / wall, 1),
+        "achieved_req_per_s": round(in_window / seconds, 1),
         "offered_req_per_s": round(clients / period_s, 1) if period_s > 0 else None,
         "late_sends": late if period_s > 0 else None,
         "server_cpu_ms_per_req": round(1000 * (_server_cpu_s(server_pid) - marks["cpu0"])
                                        / max(n, 1), 3),
         "loadgen_cpu_ms_per_req": round(1000 * (time.process_time() - marks["own0"])
                                         / max(n, 1), 3),
-        "clients": clients, "seconds": round(wall, 2),
+        "clients": clients, "seconds": seconds,
         "loadavg_1min_at_start": round(marks["load"], 2),
     }
     return out
