@@ -85,7 +85,9 @@ def _plan(stream: str, given: frozenset[str], dialect: Dialect) -> _Plan:
                        and (p := c.type._cached_bind_processor(dialect)) is not None)
     defaults = tuple((_default_of(c), c.type._cached_bind_processor(dialect))
                      for c in defaulted)
-    getter = operator.itemgetter(*(c.name for c in named))
+    keys = [c.name for c in named]
+    getter: Callable[[Mapping[str, Any]], tuple[Any, ...]] = (
+        operator.itemgetter(*keys) if len(keys) > 1 else lambda row: (row[keys[0]],))
     col_sql = ", ".join(names)
     conflict = f"ON CONFLICT {_CONFLICT_SQL} DO NOTHING"
     if dialect.name == "sqlite":
