@@ -19,8 +19,8 @@
 * ``zenoh``: message rate and latency of ``State`` messages between two peer
   sessions through a router on loopback (registry keys and QoS).
 
-``--quick``: 6-s Table 4.1 missions; the scaling rows fly 10 s (2-vehicle row:
-the point-mass Table 4.1 run); about 45 s on a quiet machine.
+``--quick``: 6-s missions (scaling rows: their p95 is the first steps' cost; 2-vehicle row:
+the point-mass Table 4.1 run); about 35 s on a quiet machine.
 """
 
 from __future__ import annotations
@@ -182,7 +182,7 @@ def run(*, quick: bool, progress: bool) -> dict[str, Any]:
                   f"({doc['realtime_factor_total']:.2f} with start-up), "
                   f"load {doc['load_avg'][0]:.1f}", flush=True)
     for n in ((5, 10) if quick else (2, 5, 10)):
-        doc = _run(_team(n, 10.0 if quick else 20.0), "point_mass")
+        doc = _run(_team(n, 6.0 if quick else 20.0), "point_mass")
         steps[str(n)] = _step_row(doc, f"patrol_{n}uav")
         if progress:
             print(f"simulate agent_step {n}: p95 {doc['agent_step']['p95']:.3f} s wall, "
