@@ -189,6 +189,26 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def domain_excursions(trajectories: Mapping[str, Sequence[Sequence[float]]],
+                      scenario: Scenario) -> tuple[float, dict[str, float]]:
+    """Lowest altitude [m] over all vehicles and samples (inf: none) and, per
+    vehicle, the largest Euclidean distance of a sample outside the domain box
+    [m] (0.0 when every sample is inside; vehicles without samples are left out)."""
+    d = scenario.domain
+    lo = np.array([d.x[0], d.y[0], d.z[0]], dtype=float)
+    hi = np.array([d.x[1], d.y[1], d.z[1]], dtype=float)
+    lowest = math.inf
+    outside: dict[str, float] = {}
+    for vid, tr in trajectories.items():
+        a = np.asarray(tr, dtype=float).reshape(-1, 4)[:, 1:]
+        if not a.size:
+            continue
+        excess = np.maximum(lo - a, 0.0) + np.maximum(a - hi, 0.0)
+        outside[vid] = float(np.linalg.norm(excess, axis=1).max())
+        lowest = min(lowest, float(a[:, 2].min()))
+    return lowest, outside
+
+
 def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     """The result document (DESIGN.md 2.3 keys plus extras) of one run."""
     # numerics imported here, not with the module: ``simulate`` starts its
@@ -263,6 +283,7 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     first_visit: dict[str, tuple[float, str]] = {}
     for t, v, c in visits:
         first_visit.setdefault(c, (t, v))
+    lowest, outside = domain_excursions(trajectories, scenario)
     return {
         "name": scenario.name,
         "times": times,
@@ -280,6 +301,11 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
         "agent_step_cpu": _stats(step_cpu_s),
         "agent_tick_cpu": _stats(tick_cpu_s),
         "trajectories": trajectories,
+        # lowest z of any vehicle at any tick [m] (below 0: under the ground, which the
+        # world's plants do not stop) and per vehicle its largest distance outside the
+        # domain box [m] (0: always inside)
+        "min_altitude": _finite(lowest),
+        "outside_domain_m": outside,
         # fraction of ticks at which the true link graph (distance <= comm.range,
         # multi-hop) connects every vehicle flying then
         "linked_fraction": _finite(connected_fraction(trajectories, float(scenario.comm.range))),

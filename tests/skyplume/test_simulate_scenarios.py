@@ -15,7 +15,7 @@ from agents.protocol.messages import CheckpointSpec
 from agents.protocol.scenario import Scenario, parse_scenario
 from skyplume.cli import main
 from skyplume.simulate.processes import mission_table
-from skyplume.simulate.result import separations, true_penalties
+from skyplume.simulate.result import domain_excursions, separations, true_penalties
 
 SCENARIOS = Path(__file__).parents[2] / "scenarios"
 REQUIRED = {
@@ -96,6 +96,9 @@ def _check_result(sc: Scenario, doc: dict[str, Any], duration: float) -> None:
         assert np.all(tr[:, 1:] >= box[:, 0] - 1.0) and np.all(tr[:, 1:] <= box[:, 1] + 1.0), v.id
         path = float(np.linalg.norm(np.diff(tr[:, 1:], axis=0), axis=1).sum())
         assert path > 1.0, f"{v.id} did not move ({path:.2f} m)"
+    assert set(doc["outside_domain_m"]) == {v.id for v in sc.vehicles}
+    assert all(0.0 <= x <= 1.0 for x in doc["outside_domain_m"].values())
+    assert doc["min_altitude"] >= sc.domain.z[0] - 1.0
     # no collisions, no losses, every process exited cleanly
     assert doc["collisions"] == 0
     if len(sc.vehicles) > 1:
@@ -187,6 +190,16 @@ def test_separation_sees_a_pass_between_ticks() -> None:
     del pos["b"][1.0]
     d, n = separations(times, pos, d_col_m=2.0)
     assert d == pytest.approx(float(np.hypot(20, 1))) and n == 0
+
+
+def test_domain_excursions_measure_how_far_outside_and_how_low() -> None:
+    sc = parse_scenario((SCENARIOS / "table31_1uav.json").read_text())  # [-500, 500]^2 x [0, 50]
+    tr = {"in": [[0.0, 0.0, 0.0, 5.0], [1.0, 499.0, -499.0, 49.0]],
+          "out": [[0.0, 0.0, 0.0, 5.0], [1.0, 503.0, 0.0, -4.0], [2.0, 0.0, 0.0, 60.0]],
+          "none": []}
+    lowest, outside = domain_excursions(tr, sc)
+    assert lowest == -4.0
+    assert outside == {"in": 0.0, "out": pytest.approx(10.0)}  # max(|(3, 0, 4)|, 10)
 
 
 def test_ch4_summary_averages_runs_per_variant() -> None:
