@@ -12,7 +12,8 @@ Wires a :class:`~agents.agent.cascade.Cascade` to Zenoh and to a vehicle port:
   waypoints, penalties and events from a bounded history,
   :mod:`agents.agent.history`, by sequence range, for the backend's back-fill)
   and publishes an :class:`~agents.agent.report.AgentReport` at the end;
-* subscribes to every teammate's team keys, to ``checkpoints`` and ``command``,
+* subscribes to the teammates' keys its cascade uses (:data:`CONSUMED_STREAMS`),
+  to ``checkpoints`` and ``command``,
   and watches ``alive/*``: a teammate whose token vanishes is dropped.
 
 Simulation (:class:`agents.sim.port.SimVehiclePort`): the agent steps on the
@@ -78,6 +79,12 @@ TEAM_STREAMS: dict[str, type[Any]] = {
     "waypoints": Waypoints, "plan": Plan, "penalties": Penalties,
 }  # fmt: skip
 """Registry name -> message class of every stream an agent shares with its team."""
+
+CONSUMED_STREAMS: tuple[str, ...] = ("state", "measurement", "waypoints", "penalties")
+"""The teammate streams an agent subscribes to: what its cascade uses. A
+teammate's estimate and plan are published for the operator (backend, viewers);
+no cascade reads them, so an agent does not decode them (with 10 vehicles in
+range that was ~40 % of the messages each agent took per tick)."""
 
 @dataclass(frozen=True)
 class AgentOptions:
@@ -194,7 +201,7 @@ class _Inbox:
             if vid == self.me or vid in skip:
                 continue
             for stream, last in streams.items():
-                if stream not in TEAM_STREAMS:
+                if stream not in CONSUMED_STREAMS:
                     continue
                 k = (vid, stream)
                 have = self._buf.get(k, {})
@@ -285,8 +292,8 @@ class AgentProcess:
             for name in (*TEAM_STREAMS, "events", "report")
         }
         self._entities: list[Any] = []
-        for name, cls in TEAM_STREAMS.items():
-            self._entities.append(subscribe(session, keys.wildcard(name), cls,
+        for name in CONSUMED_STREAMS:
+            self._entities.append(subscribe(session, keys.wildcard(name), TEAM_STREAMS[name],
                                             self._team_callback(name)))
         self._entities.append(subscribe(session, keys.checkpoints(), CheckpointSet,
                                         lambda _k, m: self.inbox.put_checkpoints(m)))
