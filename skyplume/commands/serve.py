@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="no Zenoh bridge and no agent launcher (REST API only)")
     p.add_argument("--log-level", default="info",
                    choices=["critical", "error", "warning", "info", "debug"])
+    p.add_argument("--access-log", action="store_true",
+                   help="log every HTTP request (off by default: it costs CPU per request)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,7 +107,8 @@ def run(args: argparse.Namespace) -> int:
     if not has_operator and settings.bootstrap_token is None:
         print("no operator token yet: skyplume token create --role operator", flush=True)
     try:
-        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level,
+                    access_log=args.access_log)
     finally:
         if service is not None:
             service.close()  # no-op when the lifespan closed it already
