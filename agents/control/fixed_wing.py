@@ -26,7 +26,9 @@ the plant wraps it between steps. One wrap suffices while the heading stays in
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal, cast
 
@@ -40,11 +42,17 @@ from agents.vehicles.models import FixedWingSpec
 
 if TYPE_CHECKING:
     from agents.control.dynamics import VehicleModel
+    from agents.control.mpc import VehicleView
     from agents.control.problem import SubsystemProblem
 
 __all__ = [
     "Discretization",
     "FixedWing",
+    "FixedWingSafety",
+    "add_safety_envelope",
+    "add_encounter_separation",
+    "joint_maneuver",
+    "turn_lookahead_s",
     "pwa_matrices",
     "wrap_heading",
     "step_pwa",
@@ -561,6 +569,7 @@ class FixedWing:
     heading: PwaHeading = OPTIMAL_8
     formulation: Formulation = "hull"
     kind: str = "fixed_wing"
+    safety: FixedWingSafety | None = field(default_factory=lambda: FixedWingSafety())
 
     @property
     def dim(self) -> int:
@@ -575,11 +584,20 @@ class FixedWing:
     def add_to(self, milp: Milp, *, horizon: int, dt_s: float, x0: ArrayLike,
                pos_lb: ArrayLike | None = None,
                pos_ub: ArrayLike | None = None) -> VehicleVars:
-        """See :func:`add_fixed_wing`."""
-        return add_fixed_wing(milp, spec=self.spec, horizon=horizon, dt_s=dt_s, x0=x0,
-                              discretization=self.discretization, heading=self.heading,
-                              pos_lb=pos_lb, pos_ub=pos_ub, formulation=self.formulation,
-                              name=self.kind)
+        """See :func:`add_fixed_wing`; with ``safety`` (the default) the domain
+        box is not a hard bound but part of the soft :class:`FixedWingSafety`
+        envelope (:func:`add_safety_envelope`)."""
+        if self.safety is None:
+            return add_fixed_wing(milp, spec=self.spec, horizon=horizon, dt_s=dt_s, x0=x0,
+                                  discretization=self.discretization, heading=self.heading,
+                                  pos_lb=pos_lb, pos_ub=pos_ub, formulation=self.formulation,
+                                  name=self.kind)
+        vv = add_fixed_wing(milp, spec=self.spec, horizon=horizon, dt_s=dt_s, x0=x0,
+                            discretization=self.discretization, heading=self.heading,
+                            formulation=self.formulation, name=self.kind)
+        add_safety_envelope(milp, vv, spec=self.spec, safety=self.safety, dt_s=dt_s,
+                            pos_lb=pos_lb, pos_ub=pos_ub)
+        return vv
 
 
 def build_fixed_wing_pair_problem(
@@ -708,3 +726,359 @@ def copy_binaries(extra: dict[str, IntArray], headings_rad: ArrayLike,
             return None
         vals[hit[0]] = 1.0
     return dict(zip(cols.tolist(), vals.tolist()))
+
+
+# ------------------------------------------------------------ safety envelope
+def turn_lookahead_s(spec: FixedWingSpec, *, lag_s: float = 1.5) -> float:
+    """Forward travel time of a 90-degree turn from straight flight [s].
+
+    The heading rate starts at 0 and grows at ``uomega_max`` up to
+    ``omega_max``; the forward distance flown until the heading has turned by
+    pi/2, divided by the speed, plus the autopilot's turn-rate lag ``lag_s``.
+    A fixed-wing heading straight at a wall needs at least this much time x
+    speed of room to turn away from it (Table 3.1: ~20.5 s, ~370 m).
+    """
+    h = 0.01
+    phi = om = dist = 0.0
+    while phi < math.pi / 2:
+        om = min(om + spec.uomega_max_rad_s2 * h, spec.omega_max_rad_s)
+        phi += om * h
+        dist += math.cos(phi) * h
+    return dist + lag_s
+
+
+@dataclass(frozen=True)
+class FixedWingSafety:
+    """Soft safety envelope of a fixed-wing plan (not in the thesis; see
+    docs/numerics.md "Fixed-wing safety envelope").
+
+    The MILP of sec. 4.6.1 bounds predicted positions only within the horizon,
+    while a fixed-wing needs longer than the horizon to level off (12.5 s from
+    a 2 m/s descent) or to turn around (~20 s, ~370 m, Table 3.1). The
+    envelope asks the predicted states to be *recoverable* at every step
+    ``k = 1..N``:
+
+    * floor: ``z_k >= F`` and ``z_k + c_z v_z,k >= F`` with
+      ``F = floor + floor_margin_m`` and ``c_z = vz_max / (2 uz_max) + lag_s``
+      (the chord bound of the stopping distance ``v^2 / (2 uz_max)`` on
+      ``[-vz_max, 0]`` plus the lag: both rows together are
+      ``z_k + c_z min(v_z,k, 0) >= F``); the ceiling alike;
+    * domain (x, y): ``p_k >= lo`` and ``p_k + T (p_k - p_k-1) / dt >= lo``
+      (and the upper side alike) with ``T`` = :func:`turn_lookahead_s`: a
+      vehicle heading at an edge must be a turn-around's travel inside it;
+    * altitude hold: ``climb_weight * sum_k |v_z,k|`` (the waypoint distance
+      is nearly flat in z when the waypoint is far, so nothing else prices a
+      climb or a dive).
+
+    Every row has its own slack >= 0 at ``weight`` per metre, so the model
+    stays feasible from any state (a state already outside only pays).
+
+    Attributes:
+        floor_m: the ground [m] when no domain box is given.
+        floor_margin_m: clearance kept above the floor (or the domain's lower
+            z bound) [m].
+        ceiling_margin_m: clearance kept below the domain's upper z bound [m].
+        lag_s: autopilot lag of the climb rate [s] (plant ``tau_vz``).
+        turn_lag_s: autopilot lag of the turn rate [s] (plant ``tau_omega``).
+        turn_lookahead: ``T`` [s]; ``None``: :func:`turn_lookahead_s`.
+        weight: cost per metre of a violated row (per step).
+        climb_weight: cost per m/s of climb/descent rate (per step).
+    """
+
+    floor_m: float = 0.0
+    floor_margin_m: float = 5.0
+    ceiling_margin_m: float = 2.0
+    lag_s: float = 1.0
+    turn_lag_s: float = 1.5
+    turn_lookahead: float | None = None
+    weight: float = 500.0
+    climb_weight: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("floor_margin_m", "ceiling_margin_m", "lag_s", "turn_lag_s", "weight",
+                     "climb_weight"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"FixedWingSafety.{name} must be finite and >= 0, got {v}")
+        if not math.isfinite(self.floor_m):
+            raise ValueError(f"FixedWingSafety.floor_m must be finite, got {self.floor_m}")
+        if self.turn_lookahead is not None and not (
+                math.isfinite(self.turn_lookahead) and self.turn_lookahead >= 0):
+            raise ValueError("FixedWingSafety.turn_lookahead must be >= 0 or None")
+
+    def climb_stop_s(self, spec: FixedWingSpec) -> float:
+        """``c_z`` [s]: stopping distance per m/s of descent (chord bound + lag)."""
+        return spec.vz_max_m_s / (2.0 * spec.uz_max_m_s2) + self.lag_s
+
+    def lookahead_s(self, spec: FixedWingSpec) -> float:
+        """``T`` [s] of the domain rows."""
+        if self.turn_lookahead is not None:
+            return float(self.turn_lookahead)
+        return turn_lookahead_s(spec, lag_s=self.turn_lag_s)
+
+    def bounds(self, pos_lb: ArrayLike | None, pos_ub: ArrayLike | None
+               ) -> tuple[FloatArray, FloatArray]:
+        """Envelope box ``(lo, hi)`` [m]: floor/ceiling with margins, x/y as given."""
+        lo = np.full(3, -np.inf)
+        hi = np.full(3, np.inf)
+        if pos_lb is not None:
+            lo = np.broadcast_to(np.asarray(pos_lb, float), (3,)).copy()
+        if pos_ub is not None:
+            hi = np.broadcast_to(np.asarray(pos_ub, float), (3,)).copy()
+        lo[2] = (lo[2] if np.isfinite(lo[2]) else self.floor_m) + self.floor_margin_m
+        if np.isfinite(hi[2]):
+            hi[2] = max(hi[2] - self.ceiling_margin_m, lo[2])
+        return lo, hi
+
+
+def add_safety_envelope(milp: Milp, vv: VehicleVars, *, spec: FixedWingSpec,
+                        safety: FixedWingSafety, dt_s: float,
+                        pos_lb: ArrayLike | None = None,
+                        pos_ub: ArrayLike | None = None) -> IntArray:
+    """Add the rows and costs of :class:`FixedWingSafety` for one fixed-wing.
+
+    Returns:
+        The slack columns (>= 0, cost ``weight``); all 0 for a safe plan.
+    """
+    state = vv.extra["state"]
+    n_steps = state.shape[0] - 1
+    lo, hi = safety.bounds(pos_lb, pos_ub)
+    cz = safety.climb_stop_s(spec)
+    tt = safety.lookahead_s(spec) / dt_s
+    slacks: list[IntArray] = []
+
+    def soft(cols: IntArray, coefs: FloatArray, bound: float, side: str) -> None:
+        # one row per step k = 1..N (cols (N, w)), each with its own slack
+        s = milp.add_vars(n_steps, lb=0.0, cost=safety.weight)
+        slacks.append(s)
+        full = np.concatenate([cols, s[:, None]], axis=1)
+        if side == "lb":
+            milp.add_rows(full, np.r_[coefs, 1.0], lb=bound)
+        else:
+            milp.add_rows(full, np.r_[coefs, -1.0], ub=bound)
+
+    z, vz = state[1:, 2], state[1:, 4]
+    for bound, side in ((lo[2], "lb"), (hi[2], "ub")):
+        if np.isfinite(bound):
+            # z + cz min(vz, 0) >= F  <=>  z >= F and z + cz vz >= F (above alike)
+            soft(z[:, None], np.array([1.0]), float(bound), side)
+            soft(np.stack([z, vz], axis=1), np.array([1.0, cz]), float(bound), side)
+    for axis in (0, 1):
+        p, prev = state[1:, axis], state[:-1, axis]
+        for bound, side in ((lo[axis], "lb"), (hi[axis], "ub")):
+            if np.isfinite(bound):
+                soft(p[:, None], np.array([1.0]), float(bound), side)
+                soft(np.stack([p, prev], axis=1), np.array([1.0 + tt, -tt]), float(bound),
+                     side)
+    if safety.climb_weight > 0:
+        milp.add_l1(vz, weight=safety.climb_weight)
+    return np.concatenate(slacks) if slacks else np.empty(0, np.int64)
+
+
+# ------------------------------------------------------- encounters beyond N
+def _current_motion(problem: SubsystemProblem, v: int) -> tuple[FloatArray, FloatArray] | None:
+    """Current position and Cartesian velocity of vehicle ``v`` (from its fixed
+    step-0 columns), or ``None`` for a model without either."""
+    vv = problem.vehicles[v]
+    milp = problem.milp
+    model = problem.models[v]
+    if "state" in vv.extra and isinstance(model, FixedWing):
+        x0 = milp.bounds(vv.extra["state"][0])[0]
+        s = model.spec.speed_m_s
+        return x0[:3].copy(), np.array([s * math.cos(x0[3]), s * math.sin(x0[3]), x0[4]])
+    if vv.vel is not None and vv.dim == 3:
+        return milp.bounds(vv.pos[0])[0].copy(), milp.bounds(vv.vel[0])[0].copy()
+    return None
+
+
+def add_encounter_separation(problem: SubsystemProblem, *, d_col_m: float,
+                             margin_m: float = 0.0, extra_m: float = 10.0,
+                             lookahead_s: float = 60.0, weight: float = 100.0,
+                             ) -> list[tuple[int, int, FloatArray, float, int]]:
+    """Start evading an encounter that lies beyond the horizon (fixed-wing pairs).
+
+    The hard avoidance (2.44-2.45) only sees conflicts within ``N dt``; two
+    fixed-wings closing head-on at 36 m/s enter a 10 s horizon 360 m apart,
+    when each can still move ~16 m sideways and ~8 m up or down in the time
+    left -- just enough for d_col = 30 m with a perfect plant, not with the
+    autopilot's lags. For every pair with a fixed-wing whose straight-line
+    extrapolation from the current states reaches its closest point of
+    approach (CPA) within ``lookahead_s`` and passes closer than
+    ``D = d_col + margin + extra``, the miss vector ``m`` (relative position at
+    the CPA, perpendicular to the relative velocity) fixes a direction and the
+    terminal relative position must satisfy ``(p_j,N - p_i,N) . m_hat >= D``
+    (soft, ``weight`` per metre). The direction is the one the pair already
+    drifts apart in (no crossing over), it does not depend on which vehicle
+    builds the problem (both flip ``r`` and ``m``), and along-track motion does
+    not change the product. An exact collision course (``|m|`` < 1 mm) is
+    broken horizontally, to the right of the lexicographically first
+    vehicle's relative velocity -- the same for both vehicles.
+
+    Returns:
+        ``(i, j, m_hat, D, slack column)`` per constrained pair.
+    """
+    out: list[tuple[int, int, FloatArray, float, int]] = []
+    n = problem.horizon
+    need = float(d_col_m) + float(margin_m) + float(extra_m)
+    motion = [_current_motion(problem, v) for v in range(problem.num_vehicles)]
+    for i, j in problem.pairs():
+        if not (isinstance(problem.models[i], FixedWing)
+                or isinstance(problem.models[j], FixedWing)):
+            continue
+        mi, mj = motion[i], motion[j]
+        if mi is None or mj is None:
+            continue
+        r = mj[0] - mi[0]
+        w = mj[1] - mi[1]
+        ww = float(w @ w)
+        if ww < 1e-6:
+            continue
+        t_cpa = -float(r @ w) / ww
+        if not 0.0 < t_cpa <= lookahead_s:
+            continue
+        miss = r + t_cpa * w
+        dist = float(np.linalg.norm(miss))
+        if dist >= need:
+            continue
+        if dist > 1e-3:
+            m_hat = miss / dist
+        else:
+            first_is_i = tuple(mi[0]) <= tuple(mj[0])
+            wf = w if first_is_i else -w
+            right = np.array([wf[1], -wf[0], 0.0])
+            nr = float(np.linalg.norm(right))
+            if nr < 1e-9:
+                continue
+            m_hat = (right if first_is_i else -right) / nr
+        s = int(problem.milp.add_vars(1, lb=0.0)[0])
+        problem.add_objective("encounter", np.array([s]), float(weight))
+        pi_n, pj_n = problem.vehicles[i].pos[n], problem.vehicles[j].pos[n]
+        problem.milp.add_row(np.r_[pj_n, pi_n, s], np.r_[m_hat, -m_hat, 1.0], lb=need)
+        out.append((i, j, m_hat, need, s))
+    return out
+
+
+# ----------------------------------------------------------- safe manoeuvre
+def _envelope_violation(states: FloatArray, spec: FixedWingSpec, safety: FixedWingSafety,
+                        dt_s: float, pos_lb: ArrayLike | None, pos_ub: ArrayLike | None
+                        ) -> tuple[float, float]:
+    """Largest violation [m] of the envelope rows along simulated ``states``
+    (N+1, 6): ``(vertical, horizontal)``."""
+    lo, hi = safety.bounds(pos_lb, pos_ub)
+    cz = safety.climb_stop_s(spec)
+    tt = safety.lookahead_s(spec) / dt_s
+    z, vz = states[1:, 2], states[1:, 4]
+    vert = np.concatenate([lo[2] - z, lo[2] - (z + cz * vz), z - hi[2], z + cz * vz - hi[2]])
+    horiz = [np.zeros(1)]
+    for axis in (0, 1):
+        p, prev = states[1:, axis], states[:-1, axis]
+        ahead = p + tt * (p - prev)
+        horiz += [lo[axis] - p, lo[axis] - ahead, p - hi[axis], ahead - hi[axis]]
+    vert = vert[np.isfinite(vert)]
+    hz = np.concatenate(horiz)
+    hz = hz[np.isfinite(hz)]
+    return (max(0.0, float(vert.max())) if vert.size else 0.0,
+            max(0.0, float(hz.max())) if hz.size else 0.0)
+
+
+def joint_maneuver(own: VehicleView, team: Sequence[VehicleView], *, dt_s: float,
+                   horizon: int, d_col_m: float | None = None, margin_m: float = 0.0,
+                   domain: tuple[ArrayLike | None, ArrayLike | None] = (None, None),
+                   max_combinations: int = 729,
+                   ) -> tuple[FloatArray, FloatArray, FloatArray, float] | None:
+    """Best-effort safe command of a fixed-wing, consistent between the vehicles
+    that need one (the body of :func:`agents.control.mpc.maneuver_fallback`).
+
+    The own vehicle and the teammates that could come within ``d_col +
+    margin`` of it within the horizon (current distance at most that plus
+    both vehicles' top speeds times ``N dt``; all teammates when ``d_col_m``
+    is ``None``) are put in a canonical order (by ``vehicle_id``); every
+    fixed-wing gets the manoeuvres of :func:`maneuvers` (hold, climb/descend,
+    turn, combined), every double integrator its braking path. Joint
+    combinations are ranked by, in this order: the fixed-wings' largest
+    vertical envelope violation (:class:`FixedWingSafety`: ground and ceiling
+    with the stopping distance), the separation deficit below ``d_col +
+    margin``, the largest horizontal envelope violation (domain with the
+    turn-around look-ahead), and then the smallest predicted separation
+    (instants and segment midpoints), capped at twice ``d_col + margin``
+    (beyond that, separation buys nothing and the first option -- hold --
+    wins); first in canonical order on ties.
+
+    Returns:
+        ``(rates after one step (vz, omega), first input, own positions (N+1, 3),
+        predicted smallest separation [m] (inf alone))``, or ``None`` when the
+        own vehicle is no fixed-wing or a teammate's kind is not supported.
+    """
+    from agents.control.dynamics import DoubleIntegrator
+    from agents.control.mpc import safe_command
+
+    if not isinstance(own.model, FixedWing):
+        return None
+    pos_lb, pos_ub = domain
+
+    def top_speed(model: object) -> float | None:
+        if isinstance(model, FixedWing):
+            return float(math.hypot(model.spec.speed_m_s, model.spec.vz_max_m_s))
+        if isinstance(model, DoubleIntegrator) and model.dim == 3:
+            return float(np.linalg.norm(np.asarray(model.spec.v_max, float)))
+        return None
+
+    p_own = np.asarray(own.state, float)[:3]
+    v_own = top_speed(own.model)
+    assert v_own is not None
+    members = {own.vehicle_id: own}
+    for tm in team:
+        if tm.vehicle_id == own.vehicle_id:
+            continue
+        v_tm = top_speed(tm.model)
+        if v_tm is None:
+            return None
+        gap = float(np.linalg.norm(np.asarray(tm.state, float)[:3] - p_own))
+        if d_col_m is None or gap <= d_col_m + margin_m + (v_own + v_tm) * horizon * dt_s:
+            members[tm.vehicle_id] = tm
+    order = sorted(members.values(), key=lambda v: v.vehicle_id)
+    opts: list[list[tuple[FloatArray, FloatArray, FloatArray, float, float]]] = []
+    for veh in order:
+        model = veh.model
+        x0 = np.asarray(veh.state, dtype=float)
+        if isinstance(model, FixedWing):
+            safety = model.safety or FixedWingSafety()
+            row = []
+            for u, st in maneuvers(model.spec, x0, horizon=horizon, dt_s=dt_s,
+                                   discretization=model.discretization,
+                                   heading=model.heading):
+                vert, horiz = _envelope_violation(st, model.spec, safety, dt_s, pos_lb, pos_ub)
+                row.append((st[:, :3], u, st[1, 4:6], vert, horiz))
+            opts.append(row)
+        else:
+            v1, u0, plan = safe_command(cast("VehicleModel", model), x0, dt_s=dt_s,
+                                        horizon=horizon)
+            opts.append([(plan, np.repeat(u0[None], horizon, axis=0), v1, 0.0, 0.0)])
+    me = [v.vehicle_id for v in order].index(own.vehicle_id)
+    need = math.inf if d_col_m is None else float(d_col_m) + float(margin_m)
+    cap = 2.0 * need
+
+    def dense(p: FloatArray) -> FloatArray:
+        return np.concatenate([p, 0.5 * (p[:-1] + p[1:])], axis=0)
+
+    paths = [[dense(o[0]) for o in vo] for vo in opts]
+    best: tuple[int, ...] | None = None
+    best_key: tuple[float, float, float, float] | None = None
+    best_sep = math.inf
+    combos = itertools.islice(itertools.product(*[range(len(o)) for o in opts]),
+                              max_combinations)
+    for combo in combos:
+        sep = math.inf
+        for i, j in itertools.combinations(range(len(order)), 2):
+            d = np.linalg.norm(paths[i][combo[i]][1:] - paths[j][combo[j]][1:], axis=1)
+            sep = min(sep, float(d.min()))
+        vert = max(opts[v][c][3] for v, c in enumerate(combo))
+        horiz = max(opts[v][c][4] for v, c in enumerate(combo))
+        deficit = max(0.0, need - sep) if math.isfinite(need) else 0.0
+        key = (round(vert, 3), round(deficit, 3), round(horiz, 3), -min(sep, cap))
+        if best_key is None or key < best_key:
+            best, best_key, best_sep = combo, key, sep
+    if best is None:
+        return None
+    pos, u, rates, _, _ = opts[me][best[me]]
+    return np.asarray(rates, float).copy(), np.asarray(u[0], float).copy(), pos.copy(), best_sep
