@@ -62,6 +62,7 @@ from agents.control.heuristic import (
     visit_options,
 )
 from agents.control.milp import Milp, MilpResult
+from agents.control.fixed_wing import add_encounter_separation, joint_maneuver
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
 from agents.control.terms.collision import (
@@ -638,67 +639,18 @@ def cooperative_fallback(own: VehicleView, teammates: Sequence[VehicleView], *, 
 
 
 def maneuver_fallback(own: VehicleView, team: Sequence[VehicleView], *, dt_s: float,
-                      horizon: int, max_combinations: int = 729
+                      horizon: int, max_combinations: int = 729, d_col_m: float | None = None,
+                      margin_m: float = 0.0,
+                      domain: tuple[tuple[float, float, float] | None,
+                                    tuple[float, float, float] | None] = (None, None),
                       ) -> tuple[FloatArray, FloatArray, FloatArray, float] | None:
-    """Best-effort safe command of a fixed-wing among teammates, consistent
-    between the vehicles that need one.
-
-    The team (own vehicle and subsystem teammates) is put in a canonical order
-    (by ``vehicle_id``); every fixed-wing gets the manoeuvres of
-    :func:`~agents.control.fixed_wing.maneuvers` (hold, climb/descend,
-    turn, combined), every double integrator its braking path; the joint
-    combination with the largest smallest predicted Euclidean separation
-    (instants and segment midpoints) is chosen, first in canonical order on
-    ties. A teammate with the same information picks the same combination, so
-    both fly the two halves of one joint evasive manoeuvre instead of
-    guessing each other's move. Used when the MILP has no plan (e.g. a hard
-    separation that can no longer be met: the fixed-wings' turn and climb
-    limits make a late head-on conflict unavoidable).
-
-    Returns:
-        ``(rates after one step (vz, omega), first input, own positions (N+1, 3),
-        predicted smallest separation [m])``, or ``None`` when the own vehicle
-        is no fixed-wing or a teammate's kind is not supported.
-    """
-    from agents.control.fixed_wing import FixedWing, maneuvers
-
-    if not isinstance(own.model, FixedWing):
-        return None
-    order = sorted({v.vehicle_id: v for v in [own, *team]}.values(), key=lambda v: v.vehicle_id)
-    opts: list[list[tuple[FloatArray, FloatArray, FloatArray]]] = []
-    for veh in order:
-        model = veh.model
-        x0 = np.asarray(veh.state, dtype=float)
-        if isinstance(model, FixedWing):
-            opts.append([(st[:, :3], u, st[1, 4:6])
-                         for u, st in maneuvers(model.spec, x0, horizon=horizon, dt_s=dt_s,
-                                                discretization=model.discretization,
-                                                heading=model.heading)])
-        elif isinstance(model, DoubleIntegrator) and model.dim == 3:
-            v1, u0, plan = safe_command(model, x0, dt_s=dt_s, horizon=horizon)
-            opts.append([(plan, np.repeat(u0[None], horizon, axis=0), v1)])
-        else:
-            return None
-    me = [v.vehicle_id for v in order].index(own.vehicle_id)
-
-    def dense(p: FloatArray) -> FloatArray:
-        return np.concatenate([p, 0.5 * (p[:-1] + p[1:])], axis=0)
-
-    paths = [[dense(o[0]) for o in vo] for vo in opts]
-    best, best_sep = None, -math.inf
-    combos = itertools.islice(itertools.product(*[range(len(o)) for o in opts]),
-                              max_combinations)
-    for combo in combos:
-        sep = math.inf
-        for i, j in itertools.combinations(range(len(order)), 2):
-            d = np.linalg.norm(paths[i][combo[i]][1:] - paths[j][combo[j]][1:], axis=1)
-            sep = min(sep, float(d.min()))
-        if sep > best_sep + 1e-9:
-            best, best_sep = combo, sep
-    if best is None:
-        return None
-    pos, u, rates = opts[me][best[me]]
-    return np.asarray(rates, float).copy(), np.asarray(u[0], float).copy(), pos.copy(), best_sep
+    """Best-effort safe command of a fixed-wing (alone or among teammates),
+    consistent between the vehicles that need one: see
+    :func:`agents.control.fixed_wing.joint_maneuver` (ground, separation and
+    domain first, then the largest separation). Used when the MILP has no
+    plan."""
+    return joint_maneuver(own, team, dt_s=dt_s, horizon=horizon, d_col_m=d_col_m,
+                          margin_m=margin_m, domain=domain, max_combinations=max_combinations)
 
 
 def solve_fixed_lp(milp: Milp, cols: IntArray, vals: FloatArray, *, integer_cols: IntArray,
@@ -968,6 +920,7 @@ class MpcController:
                                           margin_m=st.collision_margin_m,
                                           weight=st.robust_weight,
                                           coast_teammate=st.robust_coast_teammate)
+            add_encounter_separation(prob, d_col_m=st.d_col_m, margin_m=st.collision_margin_m)
         if st.effort_weight > 0:
             add_effort(prob, weight=st.effort_weight)
         for term in extra_terms:
@@ -1449,10 +1402,12 @@ class MpcController:
                                own.vehicle_id, exc)
                 coop = None
         man = None
-        if (coop is None and st.collision != "off" and mates
-                and getattr(own.model, "kind", "") == "fixed_wing"):
+        if coop is None and getattr(own.model, "kind", "") == "fixed_wing":
             try:
-                man = maneuver_fallback(own, mates, dt_s=st.dt_s, horizon=st.horizon)
+                man = maneuver_fallback(own, mates if st.collision != "off" else [],
+                                        dt_s=st.dt_s, horizon=st.horizon, d_col_m=st.d_col_m,
+                                        margin_m=st.collision_margin_m,
+                                        domain=(st.domain_lb_m, st.domain_ub_m))
             except Exception as exc:  # noqa: BLE001 - fall through to hold heading
                 self._log.warn("coop", "MPC for %s: manoeuvre fallback failed: %s",
                                own.vehicle_id, exc)
