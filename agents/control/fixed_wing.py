@@ -53,6 +53,7 @@ __all__ = [
     "add_encounter_separation",
     "joint_maneuver",
     "turn_lookahead_s",
+    "maneuver_penalty",
     "pwa_matrices",
     "wrap_heading",
     "step_pwa",
@@ -1082,3 +1083,16 @@ def joint_maneuver(own: VehicleView, team: Sequence[VehicleView], *, dt_s: float
         return None
     pos, u, rates, _, _ = opts[me][best[me]]
     return np.asarray(rates, float).copy(), np.asarray(u[0], float).copy(), pos.copy(), best_sep
+
+
+def maneuver_penalty(model: object, states: FloatArray, dt_s: float,
+                     domain: tuple[ArrayLike | None, ArrayLike | None] = (None, None)) -> float:
+    """Envelope cost [objective units] of a simulated manoeuvre (N+1, 6):
+    ``weight`` times the summed vertical and horizontal violations of
+    :class:`FixedWingSafety`; 0 for other models or without an envelope. For
+    ranking MIP starts, whose LP completion cannot undo a partition sequence
+    that flies out of the domain."""
+    if not isinstance(model, FixedWing) or model.safety is None:
+        return 0.0
+    vert, horiz = _envelope_violation(states, model.spec, model.safety, dt_s, *domain)
+    return model.safety.weight * (vert + horiz)
