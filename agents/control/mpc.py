@@ -62,7 +62,11 @@ from agents.control.heuristic import (
     visit_options,
 )
 from agents.control.milp import Milp, MilpResult
-from agents.control.fixed_wing import add_encounter_separation, joint_maneuver
+from agents.control.fixed_wing import (
+    add_encounter_separation,
+    joint_maneuver,
+    maneuver_penalty,
+)
 from agents.control.problem import SubsystemProblem
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
 from agents.control.terms.collision import (
@@ -1130,10 +1134,13 @@ class MpcController:
         n = prob.horizon
         options: list[list[tuple[dict[int, float], dict[int, float]]]] = []
         pos_opts: list[list[FloatArray]] = []
+        pen_opts: list[list[float]] = []  # fixed-wing safety envelope (ranked first)
+        domain = (st.domain_lb_m, st.domain_ub_m)
         for veh, vv, model in zip(team, prob.vehicles, prob.models):
             x0 = np.asarray(veh.state, dtype=float)
             opts: list[tuple[dict[int, float], dict[int, float]]] = []
             pos: list[FloatArray] = []
+            pen: list[float] = []
             if isinstance(model, FixedWing):
                 if "state" not in vv.extra:
                     return None
@@ -1148,6 +1155,7 @@ class MpcController:
                     cont.update(zip(vv.ctrl.ravel().tolist(), inputs.ravel().tolist()))
                     opts.append((cont, bins))
                     pos.append(states[:, :3])
+                    pen.append(maneuver_penalty(model, states, prob.dt_s, domain))
             elif isinstance(model, DoubleIntegrator) and vv.vel is not None:
                 dim = model.dim
                 a, b = model.matrices(prob.dt_s)
@@ -1163,12 +1171,14 @@ class MpcController:
                 cont.update(zip(vv.ctrl.ravel().tolist(), us.ravel().tolist()))
                 opts.append((cont, {}))
                 pos.append(xs[:, :dim])
+                pen.append(0.0)
             else:
                 return None
             if not opts:
                 return None
             options.append(opts)
             pos_opts.append(pos)
+            pen_opts.append(pen)
         combos = list(itertools.islice(itertools.product(*[range(len(o)) for o in options]),
                                        max_combinations))
         scored: list[tuple[float, float, tuple[int, ...]]] = []
@@ -1181,7 +1191,7 @@ class MpcController:
                 _, val = _best_directions(sep, xg)
                 have = np.any(sep.b_dir >= 0, axis=2)
                 worst = float(np.min(np.where(have, val, np.inf))) if have.any() else 0.0
-            track = 0.0
+            track = sum(pen_opts[v][c] for v, c in enumerate(combo))
             for v, c in enumerate(combo):
                 wp = team[v].waypoint_m
                 if wp is not None:
