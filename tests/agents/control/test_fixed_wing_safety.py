@@ -38,7 +38,7 @@ def _loop(model: FixedWing, x0: np.ndarray, goal: np.ndarray, steps: int,
     ctrl = MpcController(MpcSettings(**kw))
     x = x0.copy()
     traj = [x.copy()]
-    status = []
+    status: list[str] = []
     for _ in range(steps):
         cmd = ctrl.step(VehicleView("fw0", model, x.copy(), goal))
         status.append(cmd.status)
