@@ -793,7 +793,7 @@ class FixedWingSafety:
     turn_lag_s: float = 1.5
     turn_lookahead: float | None = None
     weight: float = 500.0
-    climb_weight: float = 0.5
+    climb_weight: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("floor_margin_m", "ceiling_margin_m", "lag_s", "turn_lag_s", "weight",

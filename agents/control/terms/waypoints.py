@@ -53,6 +53,12 @@ def add_waypoints(
             raise ValueError(f"waypoint must be {veh.dim} finite coordinates, got {w}")
         d = add_distance(problem.milp, veh.pos, w, n_d=problem.n_d)
         problem.add_objective(TERM, d, weight)
+        if veh.kind == "fixed_wing" and veh.dim == 3:
+            # not in (4.6): the waypoint's altitude, priced on its own (see
+            # docs/numerics.md "Fixed-wing safety envelope"); far from the
+            # waypoint the linearized distance is nearly flat in z
+            t = problem.milp.add_abs(veh.pos[1:, 2][:, None], 1.0, const=-w[2])
+            problem.add_objective(TERM, t, weight)
         out.append(d)
     problem.record(TERM, "dist", out)
     return out
