@@ -8,9 +8,12 @@ of 1 s. Writes ``fig2.8.png`` (boxplots) and ``fig2.8.json``.
 ``fig2.9``: the CMOMMT simulation with the decentralized MPC and Parker's
 A-CMOMMT for robot/target ratios 1/4 (2 robots, 8 targets) and 1 (4 robots,
 4 targets) over work-area radii 1000..30000; ``--runs`` runs per point
-(default 3; the thesis used 250). Run ``i`` of a point uses the generator
+(default 20; the thesis used 250). Run ``i`` of a point uses the generator
 ``default_rng([seed, ratio, radius, i])`` for both methods, so both see the
-same start and the same target motion. Writes ``fig2.9.png`` and ``fig2.9.json``.
+same start and the same target motion (paired runs). Writes ``fig2.9.png``
+(boxplots over the runs) and ``fig2.9.json`` (every run's A-metric, per-point
+statistics, and MPC's relative gain over A-CMOMMT for R_work > 22000 with a
+paired bootstrap 95 % interval).
 """
 
 from __future__ import annotations
@@ -41,18 +44,53 @@ FIG28_SIZES = (1, 2, 3, 4, 5)
 FIG28_HORIZONS = (3, 5)
 FIG28_TIME_LIMIT_S = 1.0
 
-FIG29_RADII = (1000.0, 3000.0, 6000.0, 11000.0, 20000.0, 30000.0)
+FIG29_RADII = (1000.0, 3000.0, 6000.0, 11000.0, 20000.0, 25000.0, 30000.0)
 FIG29_TEAMS = {"1/4": (2, 8), "1": (4, 4)}
 FIG29_STEPS = 150
-FIG29_RUNS = 3
+FIG29_RUNS = 20
 FIG29_LARGE_R = 22000.0
 """The thesis compares the methods "for R_work > 22000"; we use the radii >= this."""
+FIG29_BOOTSTRAP = 4000
 
 
 def _bar(total: int, desc: str, disable: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="run", disable=disable, leave=False)
+
+
+def _point_stats(values: list[float]) -> dict[str, float]:
+    """Spread of one point's runs (A-metric): mean, std (ddof 1), sem, quartiles, range."""
+    a = np.asarray(values, dtype=float)
+    n = int(a.size)
+    std = float(a.std(ddof=1)) if n > 1 else 0.0
+    return {"n": n, "mean": float(a.mean()), "std": std, "sem": std / math.sqrt(n),
+            "median": float(np.median(a)), "p25": float(np.percentile(a, 25)),
+            "p75": float(np.percentile(a, 75)), "min": float(a.min()), "max": float(a.max())}
+
+
+def _paired_gain(mpc: list[list[float]], ac: list[list[float]], *, n_boot: int,
+                 seed: int) -> dict[str, float]:
+    """``mean(MPC) / mean(A-CMOMMT) - 1`` over several points, with a bootstrap 95 % CI.
+
+    ``mpc[j][i]`` and ``ac[j][i]`` are run ``i`` of point ``j`` (same start and target
+    motion for both methods), so runs are resampled as pairs, within each point.
+    """
+    m = [np.asarray(v, dtype=float) for v in mpc]
+    a = [np.asarray(v, dtype=float) for v in ac]
+    a_tot = float(np.mean(np.concatenate(a)))
+    gain = float(np.mean(np.concatenate(m))) / a_tot - 1.0 if a_tot > 0 else math.nan
+    rng = np.random.default_rng(seed)
+    boots = np.empty(n_boot)
+    for b in range(n_boot):
+        sm = sa = 0.0
+        for mj, aj in zip(m, a):
+            idx = rng.integers(0, mj.size, size=mj.size)
+            sm += float(mj[idx].sum())
+            sa += float(aj[idx].sum())
+        boots[b] = sm / sa - 1.0 if sa > 0 else math.nan
+    lo, hi = np.nanpercentile(boots, [2.5, 97.5]) if n_boot else (math.nan, math.nan)
+    return {"gain": gain, "ci95_low": float(lo), "ci95_high": float(hi)}
 
 
 def _stats(values: list[float]) -> dict[str, float]:
@@ -148,12 +186,13 @@ def _plot_fig28(results: dict[str, Any], path: Path) -> None:
 def _episode(task: tuple[str, str, int, int, float, int, int, int, int, int]) -> dict[str, Any]:
     method, ratio, n_r, n_t, r_work, run, seed, steps, ri, wi = task
     rng = np.random.default_rng([seed, ri, wi, run])
+    cpu0 = time.process_time()
     res = run_episode(method, n_robots=n_r, n_targets=n_t, r_work=r_work, steps=steps,
                       settings=CmommtSettings(), rng=rng)
     t = res.step_times_s
     return {"method": method, "ratio": ratio, "r_work": r_work, "run": run,
             "a_metric": res.a_metric, "fallbacks": res.fallbacks, "feasible": res.feasible,
-            "mpc_steps": len(t),
+            "cpu_s": time.process_time() - cpu0, "mpc_steps": len(t),
             "step_time_median_s": float(np.median(t)) if t else 0.0,
             "step_time_max_s": float(np.max(t)) if t else 0.0}
 
@@ -170,27 +209,41 @@ def fig2_9(args: argparse.Namespace) -> list[Path]:
     tasks.sort(key=lambda t: (t[0] != "mpc", -t[2]))
     workers = max(1, min(2, os.cpu_count() or 1))
     bar = _bar(len(tasks), "fig2.9", bool(args.no_progress))
+    load_start = os.getloadavg()
+    wall0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for row in pool.map(_episode, tasks):
             rows.append(row)
             bar.update(1)
     bar.close()
+    wall_s = time.perf_counter() - wall0
     curves: dict[str, Any] = {}
     for ratio, (n_r, n_t) in FIG29_TEAMS.items():
         entry: dict[str, Any] = {"robots": n_r, "targets": n_t, "r_work": list(FIG29_RADII)}
         for m in ("mpc", "acmommt"):
-            vals = [[r["a_metric"] for r in rows
+            # runs ordered by run index, so mpc["runs"][j][i] and acmommt["runs"][j][i] pair up
+            vals = [[r["a_metric"] for r in sorted(rows, key=lambda r: int(r["run"]))
                      if r["method"] == m and r["ratio"] == ratio and r["r_work"] == w]
                     for w in FIG29_RADII]
-            entry[m] = {"runs": vals, "mean": [float(np.mean(v)) for v in vals],
-                        "std": [float(np.std(v)) for v in vals]}
+            st = [_point_stats(v) for v in vals]
+            entry[m] = {"runs": vals, "runs_per_point": [s["n"] for s in st],
+                        "mean": [s["mean"] for s in st], "std": [s["std"] for s in st],
+                        "stats": st}
+        entry["mpc_over_acmommt"] = [
+            _paired_gain([entry["mpc"]["runs"][j]], [entry["acmommt"]["runs"][j]],
+                         n_boot=FIG29_BOOTSTRAP, seed=int(args.seed) + j)
+            for j in range(len(FIG29_RADII))]
         large = [i for i, w in enumerate(FIG29_RADII) if w >= FIG29_LARGE_R]
+        pooled = _paired_gain([entry["mpc"]["runs"][i] for i in large],
+                              [entry["acmommt"]["runs"][i] for i in large],
+                              n_boot=FIG29_BOOTSTRAP, seed=int(args.seed))
         a_mpc = float(np.mean([entry["mpc"]["mean"][i] for i in large]))
         a_ac = float(np.mean([entry["acmommt"]["mean"][i] for i in large]))
         entry["large_r_work"] = {"radii": [FIG29_RADII[i] for i in large], "mpc": a_mpc,
-                                 "acmommt": a_ac,
-                                 "mpc_over_acmommt": a_mpc / a_ac - 1.0 if a_ac > 0 else math.nan}
+                                 "acmommt": a_ac, "mpc_over_acmommt": pooled["gain"],
+                                 "mpc_over_acmommt_ci95": [pooled["ci95_low"],
+                                                           pooled["ci95_high"]]}
         mrows = [r for r in rows if r["method"] == "mpc" and r["ratio"] == ratio]
         entry["mpc_steps"] = int(sum(r["mpc_steps"] for r in mrows))
         entry["mpc_fallbacks"] = int(sum(r["fallbacks"] for r in mrows))
@@ -204,6 +257,11 @@ def fig2_9(args: argparse.Namespace) -> list[Path]:
         "runs_per_point": runs,
         "steps": FIG29_STEPS,
         "seed": int(args.seed),
+        "compute": {"workers": workers, "wall_s": wall_s,
+                    "cpu_s": float(sum(r["cpu_s"] for r in rows)),
+                    "loadavg_start": list(load_start), "loadavg_end": list(os.getloadavg()),
+                    "note": "MPC budget is wall-clock (1 s/step); mpc_time_limited counts "
+                            "the steps where it bound"},
         "settings": asdict(CmommtSettings()),
         "thesis": {"runs_per_point": 250,
                    "mpc_over_acmommt_large_r_work": {"1/4": 0.25, "1": 0.38},
@@ -223,23 +281,31 @@ def _plot_fig29(curves: dict[str, Any], runs: int, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    r = np.asarray(FIG29_RADII)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    x = np.arange(len(FIG29_RADII), dtype=float)
     for ax, (ratio, entry) in zip(axes, curves.items()):
-        for m, label, color in (("mpc", "decentralized MPC", "C0"),
-                                ("acmommt", "A-CMOMMT (Parker)", "C1")):
-            mean = np.asarray(entry[m]["mean"])
-            std = np.asarray(entry[m]["std"])
-            ax.errorbar(r, mean, yerr=std, marker="o", color=color, capsize=3, label=label)
-            for w, vals in zip(r, entry[m]["runs"]):
-                ax.scatter(np.full(len(vals), w), vals, s=8, color=color, alpha=0.35)
-        ax.set_title(f"ratio {ratio}: {entry['robots']} robots, {entry['targets']} targets")
+        for off, m, label, color in ((-0.18, "mpc", "decentralized MPC", "C0"),
+                                     (0.18, "acmommt", "A-CMOMMT (Parker)", "C1")):
+            bp = ax.boxplot(entry[m]["runs"], positions=x + off, widths=0.3,
+                            patch_artist=True, manage_ticks=False,
+                            medianprops={"color": "k"}, flierprops={"markersize": 3})
+            for box in bp["boxes"]:
+                box.set_facecolor(color)
+                box.set_alpha(0.45)
+            ax.plot(x + off, entry[m]["mean"], marker="D", ms=4, color=color, lw=1,
+                    label=f"{label} (mean)")
+        lr = entry["large_r_work"]
+        lo, hi = lr["mpc_over_acmommt_ci95"]
+        ax.set_title(f"ratio {ratio}: {entry['robots']} robots, {entry['targets']} targets\n"
+                     f"R_work > {FIG29_LARGE_R:.0f}: MPC {100 * lr['mpc_over_acmommt']:+.0f} % "
+                     f"(95 % CI {100 * lo:+.0f} .. {100 * hi:+.0f} %)", fontsize=10)
+        ax.set_xticks(x, [f"{w:.0f}" for w in FIG29_RADII])
         ax.set_xlabel("work-area radius R_work")
         ax.grid(alpha=0.3)
         ax.set_ylim(0, 1.05)
-    axes[0].set_ylabel("A-metric (mean +- std, dots: runs)")
-    axes[0].legend(loc="lower left")
-    fig.suptitle(f"Fig. 2.9: CMOMMT, {runs} runs per point, {FIG29_STEPS} steps of 1 s")
+    axes[0].set_ylabel("A-metric (boxes: runs, diamonds: mean)")
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.suptitle(f"Fig. 2.9: CMOMMT, {runs} paired runs per point, {FIG29_STEPS} steps of 1 s")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -21,6 +21,20 @@ def test_registered() -> None:
     assert FIGURES["fig2.9"] == ("skyplume.reproduce.ch2", "fig2_9")
 
 
+def test_paired_gain_interval() -> None:
+    # identical methods: no gain, and the interval collapses on it
+    g = ch2._paired_gain([[0.5, 0.7, 0.9]], [[0.5, 0.7, 0.9]], n_boot=200, seed=0)
+    assert g["gain"] == pytest.approx(0.0) and g["ci95_low"] == pytest.approx(0.0)
+    assert g["ci95_high"] == pytest.approx(0.0)
+    # MPC 20 % better in every pair: every resample gives exactly +20 %
+    g = ch2._paired_gain([[0.6, 1.2], [0.3]], [[0.5, 1.0], [0.25]], n_boot=200, seed=1)
+    assert g["gain"] == pytest.approx(0.2)
+    assert g["ci95_low"] == pytest.approx(0.2) and g["ci95_high"] == pytest.approx(0.2)
+    # noisy pairs: the interval contains the point estimate
+    g = ch2._paired_gain([[0.9, 0.5, 0.8, 0.6]], [[0.6, 0.6, 0.7, 0.4]], n_boot=500, seed=2)
+    assert g["ci95_low"] < g["gain"] < g["ci95_high"]
+
+
 def test_fig2_8_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(ch2, "FIG28_SIZES", (1, 2))
     paths = ch2.fig2_8(_args(tmp_path, 2))
@@ -39,13 +53,24 @@ def test_fig2_9_tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(ch2, "FIG29_RADII", (1000.0, 25000.0))
     monkeypatch.setattr(ch2, "FIG29_TEAMS", {"1/4": (1, 4), "1": (2, 2)})
     monkeypatch.setattr(ch2, "FIG29_STEPS", 4)
-    paths = ch2.fig2_9(_args(tmp_path, 1))
+    paths = ch2.fig2_9(_args(tmp_path, 2))
     assert [p.name for p in paths] == ["fig2.9.png", "fig2.9.json"]
     doc = json.loads((tmp_path / "fig2.9.json").read_text())
+    assert doc["runs_per_point"] == 2
     c = doc["curves"]["1"]
+    assert c["mpc"]["runs_per_point"] == [2, 2] and c["acmommt"]["runs_per_point"] == [2, 2]
+    for m in ("mpc", "acmommt"):
+        for st, runs in zip(c[m]["stats"], c[m]["runs"]):
+            assert st["min"] <= st["p25"] <= st["median"] <= st["p75"] <= st["max"]
+            assert st["mean"] == pytest.approx(sum(runs) / len(runs))
+    lr = c["large_r_work"]
+    assert lr["mpc_over_acmommt"] == pytest.approx(lr["mpc"] / lr["acmommt"] - 1.0)
+    assert lr["mpc_over_acmommt_ci95"][0] <= lr["mpc_over_acmommt_ci95"][1]
+    assert len(c["mpc_over_acmommt"]) == 2
+    assert doc["compute"]["cpu_s"] > 0
     assert c["robots"] == 2 and len(c["mpc"]["mean"]) == 2
     assert all(0.0 <= a <= 1.0 for a in c["mpc"]["mean"] + c["acmommt"]["mean"])
     assert c["large_r_work"]["radii"] == [25000.0]
-    assert c["mpc_steps"] == 2 * 2 * 4  # robots x radii x steps
+    assert c["mpc_steps"] == 2 * 2 * 2 * 4  # runs x robots x radii x steps
     # everything starts in the 1000 x 1000 square: all observed in 4 steps
     assert c["acmommt"]["mean"][0] == 1.0
