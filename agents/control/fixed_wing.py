@@ -779,6 +779,9 @@ class FixedWingSafety:
         floor_margin_m: clearance kept above the floor (or the domain's lower
             z bound) [m].
         ceiling_margin_m: clearance kept below the domain's upper z bound [m].
+        edge_margin_m: clearance kept inside the domain's x/y bounds [m]: the
+            model has no wind, the plant drifts with it (fig314, 2 m/s: 12.8 m
+            past the edge without a margin).
         lag_s: autopilot lag of the climb rate [s] (plant ``tau_vz``).
         turn_lag_s: autopilot lag of the turn rate [s] (plant ``tau_omega``).
         turn_lookahead: ``T`` [s]; ``None``: :func:`turn_lookahead_s`.
@@ -789,6 +792,7 @@ class FixedWingSafety:
     floor_m: float = 0.0
     floor_margin_m: float = 5.0
     ceiling_margin_m: float = 2.0
+    edge_margin_m: float = 25.0
     lag_s: float = 1.0
     turn_lag_s: float = 1.5
     turn_lookahead: float | None = None
@@ -796,8 +800,8 @@ class FixedWingSafety:
     climb_weight: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("floor_margin_m", "ceiling_margin_m", "lag_s", "turn_lag_s", "weight",
-                     "climb_weight"):
+        for name in ("floor_margin_m", "ceiling_margin_m", "edge_margin_m", "lag_s",
+                     "turn_lag_s", "weight", "climb_weight"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"FixedWingSafety.{name} must be finite and >= 0, got {v}")
@@ -819,7 +823,8 @@ class FixedWingSafety:
 
     def bounds(self, pos_lb: ArrayLike | None, pos_ub: ArrayLike | None
                ) -> tuple[FloatArray, FloatArray]:
-        """Envelope box ``(lo, hi)`` [m]: floor/ceiling with margins, x/y as given."""
+        """Envelope box ``(lo, hi)`` [m]: the domain shrunk by the margins (x/y
+        only where both sides are given), floor ``floor_m`` without a domain."""
         lo = np.full(3, -np.inf)
         hi = np.full(3, np.inf)
         if pos_lb is not None:
@@ -827,6 +832,10 @@ class FixedWingSafety:
         if pos_ub is not None:
             hi = np.broadcast_to(np.asarray(pos_ub, float), (3,)).copy()
         lo[2] = (lo[2] if np.isfinite(lo[2]) else self.floor_m) + self.floor_margin_m
+        for a in (0, 1):
+            if np.isfinite(lo[a]) and np.isfinite(hi[a]):
+                m = min(self.edge_margin_m, 0.25 * (hi[a] - lo[a]))
+                lo[a], hi[a] = lo[a] + m, hi[a] - m
         if np.isfinite(hi[2]):
             hi[2] = max(hi[2] - self.ceiling_margin_m, lo[2])
         return lo, hi
