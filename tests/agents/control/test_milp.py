@@ -262,6 +262,23 @@ def test_time_limit_with_mip_start_returns_the_start() -> None:
     assert r0.status == "no_solution" and r0.x is None
 
 
+def test_interrupt_predicate_stops_the_mip() -> None:
+    m, start = _knapsack(n=200)
+    calls = [0]
+
+    def stop() -> bool:
+        calls[0] += 1
+        return True
+
+    # no wall-clock limit binds: only the predicate stops HiGHS, with the start kept
+    r = m.solve(time_limit_s=60.0, mip_rel_gap=0.0, mip_start=start, interrupt=stop)
+    assert calls[0] >= 1
+    assert r.status == "feasible" and "nterrupt" in r.message
+    assert r.objective <= m.objective_value(start) + 1e-9
+    never = m.solve(time_limit_s=60.0, mip_rel_gap=1e-2, interrupt=lambda: False)
+    assert never.status == "optimal"
+
+
 def test_infeasible_mip_start_is_ignored() -> None:
     m, start = _knapsack(n=20)
     bad = np.ones_like(start)

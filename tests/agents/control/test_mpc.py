@@ -318,3 +318,16 @@ def test_plan_paying_robustness_slack_is_replaced_by_the_fallback() -> None:
     assert "robustness" not in loose.step(a, [b], cps).reason
     with pytest.raises(ValueError, match="robust_slack_tol_m"):
         MpcSettings(robust_slack_tol_m=-1.0)
+
+
+def test_cpu_budget_clock_stops_highs_on_that_clock() -> None:
+    import time
+
+    st = MpcSettings(horizon=10, time_limit_s=0.1)
+    ctrl = MpcController(st, clock=time.process_time, solver_on_clock=True)
+    own = quadrotor("a", (20, 20, 10))
+    cmd = ctrl.step(own, [quadrotor("b", (25, 25, 10))], CPS)
+    assert cmd.status in ("optimal", "feasible") and cmd.visits
+    nxt = ctrl.step(quadrotor("a", cmd.plan_m[1], cmd.velocity),
+                    [quadrotor("b", (25, 25, 10))], CPS)
+    assert nxt.status in ("optimal", "feasible")

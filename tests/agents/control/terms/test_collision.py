@@ -319,3 +319,40 @@ def test_first_step_is_safe_against_any_teammate_input() -> None:
             assert d >= 2.0 - 1e-6, (xa, xb, u_own, ub, d)
         checked += 1
     assert checked >= 5
+
+
+def test_coasting_condition_against_the_teammates_current_state() -> None:
+    """``coast_teammate="current"``: with zero coasting slack, the own state at
+    step 1 coasting on for one step stays d_col (+ margin) along some direction
+    from every point of the teammate's step-1 reachable box coasting on at its
+    measured velocity -- whatever the own plan predicts the teammate to do."""
+    from agents.control.terms.collision import add_first_step_robustness
+
+    rng = np.random.default_rng(5)
+    dim = 2
+    model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=8.0, u_max_m_s2=3.0, dim=dim))
+    g = directions(dim, 8)
+    corners = np.array([[sx, sy] for sx in (-3.0, 3.0) for sy in (-3.0, 3.0)])
+    checked = 0
+    for _ in range(25):
+        xa = np.r_[0.0, 0.0, rng.uniform(-4, 4, dim)]
+        xb = np.r_[rng.uniform(8, 16), rng.uniform(-6, 6), rng.uniform(-6, 0), rng.uniform(-3, 3)]
+        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=4, dt_s=1.0)
+        add_distance(prob.milp, prob.vehicles[0].pos[1:], np.array([20.0, 0.0]), n_d=8,
+                     cost=1.0)
+        add_distance(prob.milp, prob.vehicles[1].pos[1:], np.array([-10.0, 0.0]), n_d=8,
+                     cost=1.0)
+        sep = add_collision_avoidance(prob, d_col_m=2.0, inter_sample=True)
+        rob = add_first_step_robustness(prob, sep, d_col_m=2.0, margin_m=0.5,
+                                        coast_teammate="current")
+        res = prob.solve(time_limit_s=10.0)
+        assert res.ok and res.x is not None
+        if rob.slack_coast.size == 0 or rob.slack_coast[0] < 0 or res.x[rob.slack_coast[0]] > 1e-6:
+            continue
+        own = prob.vehicles[0]
+        e_own = res.x[own.pos[1]] + res.x[own.vel[1]]
+        for ub in list(corners) + list(rng.uniform(-3, 3, (20, dim))):
+            e_b = xb[:dim] + 2.0 * xb[dim:] + 0.5 * np.asarray(ub)
+            assert float(np.max(g @ (e_own - e_b))) >= 2.5 - 1e-6
+        checked += 1
+    assert checked >= 5
