@@ -52,6 +52,11 @@ from agents.control.dynamics import (
     VehicleModel,
     VehicleVars,
 )
+from agents.control.fixed_wing import (
+    add_encounter_separation,
+    joint_maneuver,
+    maneuver_penalty,
+)
 from agents.control.heuristic import (
     VisitPlan,
     brake_path,
@@ -62,12 +67,12 @@ from agents.control.heuristic import (
     visit_options,
 )
 from agents.control.milp import Milp, MilpResult
-from agents.control.fixed_wing import (
-    add_encounter_separation,
-    joint_maneuver,
-    maneuver_penalty,
-)
 from agents.control.problem import SubsystemProblem
+from agents.control.safety import (
+    add_floor,
+    add_plane_contracts,
+    plane_contracts,
+)
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
 from agents.control.terms.collision import (
     ROBUST_TERM,
@@ -160,6 +165,22 @@ class MpcSettings:
             is the MIP start.
         heuristic_share: further candidates are only completed while less
             than this fraction of ``time_limit_s`` is spent.
+        neighbour_planes: every double integrator of the subsystem keeps
+            its half-space of the separating plane with every *known* vehicle
+            it is engaged with (coasting within ``d_col + margin +
+            neighbour_radius_m`` over ``neighbour_engage_s``; radius 0 for a
+            pair in each other's subsystem),
+            see :mod:`agents.control.safety`; the safety filter then checks the
+            first move against every known teammate, not only the subsystem.
+        neighbour_engage_s: look-ahead [s] of the engagement test.
+        neighbour_radius_m: extra distance [m] of the engagement test.
+        neighbour_weight: cost per metre of a plane contract's margin part
+            (the ``d_col / 2`` part is hard).
+        floor_margin_m: predicted altitudes of double integrators stay this
+            far above the domain floor (``domain_lb_m[2]``; column bounds,
+            relaxed only where a full climb cannot reach it, see
+            :func:`~agents.control.safety.add_floor`), for the plant's
+            tracking error; ``None``: only the domain box.
     """
 
     dt_s: float = 1.0
@@ -200,6 +221,11 @@ class MpcSettings:
     heuristic_candidates: int = 1
     heuristic_share: float = 0.5
     robust_coast_teammate: Literal["predicted", "current"] = "predicted"
+    neighbour_planes: bool = True
+    neighbour_engage_s: float = 3.0
+    neighbour_radius_m: float = 5.0
+    neighbour_weight: float = 1.0e4
+    floor_margin_m: float | None = 2.0
 
     def __post_init__(self) -> None:
         if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
@@ -227,7 +253,12 @@ class MpcSettings:
             raise ValueError(f"collision_margin_m must be >= 0, got {self.collision_margin_m}")
         if not self.d_check_m > self.visit_margin_m >= 0:
             raise ValueError("need d_check_m > visit_margin_m >= 0")
-        for name in ("q1", "q2", "q3", "q4", "effort_weight", "collision_weight", "delta_p"):
+        if not (self.neighbour_engage_s >= 0 and self.neighbour_radius_m >= 0):
+            raise ValueError("neighbour_engage_s and neighbour_radius_m must be >= 0")
+        if self.floor_margin_m is not None and not self.floor_margin_m >= 0:
+            raise ValueError(f"floor_margin_m must be >= 0 or None, got {self.floor_margin_m}")
+        for name in ("q1", "q2", "q3", "q4", "effort_weight", "collision_weight", "delta_p",
+                     "neighbour_weight"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
 
@@ -783,8 +814,10 @@ class MpcController:
         team = select_subsystem(own, teammates, comm_range_m=st.comm_range_m,
                                 max_subsystem=st.max_subsystem)
         ids = tuple(v.vehicle_id for v in team)
+        # the safety checks see every known teammate, not only the subsystem
+        known = _known_mates(own, team, teammates) if st.neighbour_planes else list(team[1:])
         try:
-            prob, cpv, sep = self._build(team, checkpoints, extra_terms)
+            prob, cpv, sep = self._build(team, checkpoints, extra_terms, everyone=teammates)
         except Exception as exc:  # noqa: BLE001 - nothing may raise into the loop
             self._log.warn("build", "MPC model build failed for %s: %s", own.vehicle_id, exc)
             return self._fallback(own, ids, f"build error: {exc}", t0, t0, team=team,
@@ -857,7 +890,7 @@ class MpcController:
             source = "heuristic"
         if x is None:
             shifted = self._shifted_plan(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                         prob, team=team)
+                                         prob, team=[own, *known])
             if shifted is not None:
                 return shifted
             self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
@@ -877,14 +910,14 @@ class MpcController:
                 return self._fallback(own, ids, f"plan pays {paid:.2f} m robustness slack",
                                       t0, t_build, res=res, prob=prob, team=team,
                                       everyone=teammates)
-        if (st.safety_filter and st.collision != "off" and len(team) > 1
+        if (st.safety_filter and st.collision != "off" and known
                 and isinstance(own.model, DoubleIntegrator)):
             # the plan's first move must be clear of everything the teammates
             # can reach within the step, whatever their own plans; otherwise
             # the separating planes, which every vehicle in this situation
             # computes alike (a pair where one is clear is safe anyway)
             u0 = x[prob.vehicles[0].ctrl[0]]
-            clear = first_step_clearance(own.model, own.state, u0, team[1:], dt_s=st.dt_s)
+            clear = first_step_clearance(own.model, own.state, u0, known, dt_s=st.dt_s)
             if clear < st.d_col_m + st.collision_margin_m:
                 self._log.warn("filter", "MPC for %s: plan's first move only %.2f m clear of "
                                "the teammates' reach; separating planes", own.vehicle_id,
@@ -897,7 +930,7 @@ class MpcController:
 
     # ----------------------------------------------------------------- build
     def _build(self, team: Sequence[VehicleView], checkpoints: Checkpoints | None,
-               extra_terms: Sequence[ExtraTerm]
+               extra_terms: Sequence[ExtraTerm], *, everyone: Sequence[VehicleView] = ()
                ) -> tuple[SubsystemProblem, CheckpointVars | None, PairSeparation | None]:
         st = self.settings
         prob = SubsystemProblem.build(
@@ -925,6 +958,16 @@ class MpcController:
                                           weight=st.robust_weight,
                                           coast_teammate=st.robust_coast_teammate)
             add_encounter_separation(prob, d_col_m=st.d_col_m, margin_m=st.collision_margin_m)
+        if st.neighbour_planes and st.collision != "off":
+            contracts = plane_contracts(
+                team, everyone, dt_s=st.dt_s, horizon=st.horizon, n_d=st.n_d,
+                d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
+                engage_s=st.neighbour_engage_s, radius_m=st.neighbour_radius_m,
+                comm_range_m=st.comm_range_m, max_subsystem=st.max_subsystem)
+            add_plane_contracts(prob, contracts, d_col_m=st.d_col_m,
+                                margin_m=st.collision_margin_m, weight=st.neighbour_weight)
+        if st.floor_margin_m is not None and st.domain_lb_m is not None:
+            add_floor(prob, float(st.domain_lb_m[-1]) + st.floor_margin_m)
         if st.effort_weight > 0:
             add_effort(prob, weight=st.effort_weight)
         for term in extra_terms:
@@ -1443,6 +1486,16 @@ class MpcController:
             total_time_s=t_end - t0,
             rows=prob.milp.num_rows if prob else 0, cols=prob.milp.num_cols if prob else 0,
             binaries=prob.milp.num_integer if prob else 0)
+
+
+def _known_mates(own: VehicleView, team: Sequence[VehicleView],
+                 teammates: Sequence[VehicleView]) -> list[VehicleView]:
+    """The subsystem's teammates and every other known teammate, once each."""
+    out: dict[str, VehicleView] = {}
+    for tm in [*team[1:], *teammates]:
+        if tm.vehicle_id != own.vehicle_id and tm.vehicle_id not in out:
+            out[tm.vehicle_id] = tm
+    return list(out.values())
 
 
 def _follow_ups(visits: Sequence[tuple[tuple[int, int], ...]], p_end: FloatArray,

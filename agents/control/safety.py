@@ -1,0 +1,220 @@
+"""Separation and floor safeguards of the decentralized MPC beyond its subsystem.
+
+The MILP of one vehicle (sec. 2.4.3) plans only its local subsystem: itself
+and its ``max_subsystem - 1`` nearest teammates. With ten vehicles and
+``max_subsystem = 3`` a teammate that is not among the two nearest can still be
+on a collision course (measured in ``patrol_10uav_20cp``: 9.8 m apart, closing
+at ~9 m/s, one step later 1.0 m). This module adds the standard
+"neighbours as obstacles" treatment of decentralized MPC, in a form that needs
+no binaries and that both vehicles of a pair compute alike:
+
+* :func:`engaged`: a pair is *engaged* when, coasting at their current
+  velocities, they come within ``d_col + margin + radius`` over the next
+  ``engage_s`` seconds (a time-to-collision test, symmetric in the pair).
+* :func:`plane_contracts`: for every vehicle of the subsystem and every engaged
+  known vehicle (inside the subsystem or not; a pair that both MILPs
+  coordinate only on a collision course) the pair's
+  :func:`~agents.control.mpc.separating_plane` (computed from both braking
+  manoeuvres, the same by both vehicles since it is ordered by id).
+* :func:`add_plane_contracts`: each subsystem vehicle stays in its half-space,
+  ``(d_col + margin) / 2`` from the plane at ``samples`` points of every step
+  of its continuous motion (plus the curvature bound between samples); the
+  ``d_col / 2`` part hard, the margin soft. Both vehicles of a pair keep their half, so the pair
+  keeps ``d_col + margin`` whatever else each plans; this is the same contract
+  as the :func:`~agents.control.mpc.cooperative_fallback`, now already in the
+  MILP, so that the fallback is rarely needed and, when it is, finds the pair
+  still separable.
+* :func:`add_floor`: predicted altitudes ``z >= z_min`` (column bounds),
+  ``z_min`` the domain floor plus a margin for the plant's tracking error.
+
+Deviations from the thesis are described in ``docs/numerics.md``
+("Neighbours outside the subsystem", "Floor margin").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.control.dynamics import DoubleIntegrator
+from agents.control.problem import SubsystemProblem
+
+if TYPE_CHECKING:
+    from agents.control.mpc import VehicleView
+
+FloatArray = NDArray[np.float64]
+
+PLANE_TERM = "neighbour_planes"
+
+
+def _di(v: VehicleView, dim: int) -> bool:
+    return isinstance(v.model, DoubleIntegrator) and v.model.dim == dim
+
+
+def engaged(a: VehicleView, b: VehicleView, *, d_safe_m: float, engage_s: float,
+            radius_m: float) -> bool:
+    """Whether two vehicles, coasting at their current velocities, come within
+    ``d_safe_m + radius_m`` of each other within ``engage_s`` seconds
+    (symmetric in ``a`` and ``b``)."""
+    dim = a.model.dim
+    xa = np.asarray(a.state, dtype=float)
+    xb = np.asarray(b.state, dtype=float)
+    dp = xa[:dim] - xb[:dim]
+    dv = xa[dim:2 * dim] - xb[dim:2 * dim] if xa.size >= 2 * dim and xb.size >= 2 * dim \
+        else np.zeros(dim)
+    vv = float(dv @ dv)
+    t = 0.0 if vv < 1e-12 else min(max(-float(dp @ dv) / vv, 0.0), engage_s)
+    return float(np.linalg.norm(dp + t * dv)) < d_safe_m + radius_m
+
+
+def near_teammates(own: VehicleView, everyone: Sequence[VehicleView], *,
+                   radius_m: float) -> list[VehicleView]:
+    """Known double-integrator teammates of the own vehicle's dimension within
+    ``radius_m`` (Euclidean), nearest first; the own vehicle excluded."""
+    p0 = own.position_m
+    out = []
+    seen = {own.vehicle_id}
+    for tm in everyone:
+        if tm.vehicle_id in seen or not _di(tm, own.model.dim):
+            continue
+        seen.add(tm.vehicle_id)
+        d = float(np.linalg.norm(tm.position_m - p0))
+        if d <= radius_m:
+            out.append((d, tm))
+    out.sort(key=lambda t: t[0])
+    return [tm for _, tm in out]
+
+
+def plane_contracts(team: Sequence[VehicleView], everyone: Sequence[VehicleView], *,
+                    dt_s: float, horizon: int, n_d: int, d_col_m: float, margin_m: float,
+                    engage_s: float, radius_m: float, comm_range_m: float = math.inf,
+                    max_subsystem: int | None = None, samples: int = 4
+                    ) -> list[tuple[int, FloatArray, float]]:
+    """Half-space contracts of the subsystem's double integrators.
+
+    A pair gets a contract when it is :func:`engaged`. A pair whose vehicles
+    are in each other's subsystem (both MILPs coordinate it, sec. 2.4.3) is
+    engaged only on a collision course (radius 0); any other pair, where at
+    least one MILP plans without the other vehicle, already within
+    ``radius_m``. Both vehicles of a pair decide alike: the subsystems are
+    recomputed (:func:`~agents.control.mpc.select_subsystem`) from the known
+    states.
+
+    Args:
+        team: the subsystem, own vehicle first (index into the MILP's vehicles).
+        everyone: all vehicles the own vehicle knows (may overlap ``team``).
+        engage_s, radius_m: see :func:`engaged`.
+        comm_range_m, max_subsystem: of the subsystem selection (``None``:
+            every pair counts as mutual).
+
+    Returns:
+        ``(vehicle index in team, g, s)``: that vehicle keeps ``g . p >= s``
+        (plus the separation half, added by :func:`add_plane_contracts`).
+    """
+    from agents.control.mpc import select_subsystem, separating_plane  # mpc imports us
+
+    if not team:
+        return []
+    dim = team[0].model.dim
+    known = {v.vehicle_id: v for v in everyone}
+    known.update({v.vehicle_id: v for v in team})
+    others = sorted(known.values(), key=lambda v: v.vehicle_id)
+    subsys: dict[str, set[str]] = {}
+
+    def members(v: VehicleView) -> set[str]:
+        if v.vehicle_id not in subsys:
+            if max_subsystem is None:
+                subsys[v.vehicle_id] = set(known)
+            else:
+                sel = select_subsystem(v, others, comm_range_m=comm_range_m,
+                                       max_subsystem=max_subsystem)
+                subsys[v.vehicle_id] = {u.vehicle_id for u in sel}
+        return subsys[v.vehicle_id]
+
+    out: list[tuple[int, FloatArray, float]] = []
+    for i, a in enumerate(team):
+        if not _di(a, dim):
+            continue
+        for b in others:
+            if b.vehicle_id == a.vehicle_id or not _di(b, dim):
+                continue
+            mutual = b.vehicle_id in members(a) and a.vehicle_id in members(b)
+            if not engaged(a, b, d_safe_m=d_col_m + margin_m, engage_s=engage_s,
+                           radius_m=0.0 if mutual else radius_m):
+                continue
+            g, s, _ = separating_plane(a, b, dt_s=dt_s, horizon=horizon, n_d=n_d,
+                                       samples=samples)
+            if a.vehicle_id > b.vehicle_id:  # a is "hi": g points towards "lo"
+                g, s = -g, -s
+            out.append((i, g, s))
+    return out
+
+
+def add_plane_contracts(prob: SubsystemProblem,
+                        contracts: Sequence[tuple[int, FloatArray, float]], *,
+                        d_col_m: float, margin_m: float, weight: float,
+                        samples: int = 4) -> None:
+    """Rows ``g . p_i(t) >= s + (d_col + margin) / 2 + sag`` at ``samples``
+    points of every step of vehicle ``i``'s continuous double-integrator
+    motion.
+
+    The ``d_col / 2`` part is hard: the checkpoint terms (``q3`` times a
+    penalty, ~1e4-1e5 per step) outweigh any slack weight that keeps HiGHS well
+    scaled (measured: plans crossing a soft plane by 18 m). A contract that can
+    no longer be kept makes the MILP infeasible, and the controller falls back
+    to the :func:`~agents.control.mpc.cooperative_fallback`, which minimizes
+    the violation. The margin part is soft, ``weight`` per metre.
+    """
+    if not contracts:
+        return
+    m = prob.milp
+    n, dt = prob.horizon, prob.dt_s
+    tau = np.linspace(0.0, dt, samples + 1)[1:]
+    for i, g, s in contracts:
+        vv = prob.vehicles[i]
+        model = prob.models[i]
+        if vv.vel is None or not isinstance(model, DoubleIntegrator):
+            continue
+        sag = float(np.linalg.norm(model.spec.u_max)) * (dt / samples) ** 2 / 8.0
+        need = s + 0.5 * d_col_m + sag
+        e2 = m.add_vars((n, samples), lb=0.0, ub=0.5 * margin_m)
+        prob.add_objective(PLANE_TERM, e2, weight)
+        for k in range(n):
+            for j, t in enumerate(tau):
+                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], [e2[k, j]]])
+                cof = np.concatenate([g, t * g, 0.5 * t * t * g, [1.0]])
+                m.add_row(idx, cof, lb=need + 0.5 * margin_m)
+
+
+def add_floor(prob: SubsystemProblem, z_min_m: float) -> None:
+    """Floor ``z_k >= z_min_m`` (k = 1..N) of every 3-D double integrator of the
+    subsystem, as column bounds (no rows, no columns).
+
+    Where the vehicle cannot reach ``z_min_m`` by step ``k`` even climbing at
+    full thrust from its current state (it is low and descending), the bound
+    at that step is the altitude of that climb instead, so the floor never
+    makes the MILP infeasible by itself; bounds already tighter are kept.
+    """
+    if prob.dim != 3 or not math.isfinite(z_min_m):
+        return
+    m = prob.milp
+    for vv, model in zip(prob.vehicles, prob.models, strict=True):
+        if not isinstance(model, DoubleIntegrator) or vv.vel is None:
+            continue
+        x = np.concatenate([m.bounds(vv.pos[0])[0], m.bounds(vv.vel[0])[0]])
+        a, b = model.matrices(prob.dt_s)
+        u = np.zeros(model.dim)
+        u[2] = float(model.spec.u_max[2])
+        vmax = model.spec.v_max
+        cols = vv.pos[1:, 2]
+        lb_old = m.bounds(cols)[0]
+        lb = np.empty(prob.horizon)
+        for k in range(prob.horizon):
+            x = a @ x + b @ u
+            x[3:] = np.clip(x[3:], -vmax, vmax)
+            lb[k] = min(z_min_m, float(x[2]))
+        m.set_bounds(cols, lb=np.maximum(lb_old, lb))
