@@ -730,19 +730,22 @@ def copy_binaries(extra: dict[str, IntArray], headings_rad: ArrayLike,
 
 
 # ------------------------------------------------------------ safety envelope
-def turn_lookahead_s(spec: FixedWingSpec, *, lag_s: float = 1.5) -> float:
+def turn_lookahead_s(spec: FixedWingSpec, *, lag_s: float = 1.5,
+                     accel_factor: float = 1.0) -> float:
     """Forward travel time of a 90-degree turn from straight flight [s].
 
     The heading rate starts at 0 and grows at ``uomega_max`` up to
     ``omega_max``; the forward distance flown until the heading has turned by
     pi/2, divided by the speed, plus the autopilot's turn-rate lag ``lag_s``.
     A fixed-wing heading straight at a wall needs at least this much time x
-    speed of room to turn away from it (Table 3.1: ~20.5 s, ~370 m).
+    speed of room to turn away from it (Table 3.1: ~20.5 s, ~370 m; with
+    ``accel_factor`` 0.5, the share of the turn acceleration the lagged plant
+    realizes, ~29 s).
     """
     h = 0.01
     phi = om = dist = 0.0
     while phi < math.pi / 2:
-        om = min(om + spec.uomega_max_rad_s2 * h, spec.omega_max_rad_s)
+        om = min(om + accel_factor * spec.uomega_max_rad_s2 * h, spec.omega_max_rad_s)
         phi += om * h
         dist += math.cos(phi) * h
     return dist + lag_s
@@ -784,6 +787,10 @@ class FixedWingSafety:
             past the edge without a margin).
         lag_s: autopilot lag of the climb rate [s] (plant ``tau_vz``).
         turn_lag_s: autopilot lag of the turn rate [s] (plant ``tau_omega``).
+        accel_factor: share of the climb and turn accelerations the plant
+            realizes when commanded the next step's rate through its
+            first-order lags (measured in fig314: the heading rate grew by
+            ~0.13-0.15 deg/s per second against 0.3 planned).
         turn_lookahead: ``T`` [s]; ``None``: :func:`turn_lookahead_s`.
         weight: cost per metre of a violated row (per step).
         climb_weight: cost per m/s of climb/descent rate (per step).
@@ -795,6 +802,7 @@ class FixedWingSafety:
     edge_margin_m: float = 25.0
     lag_s: float = 1.0
     turn_lag_s: float = 1.5
+    accel_factor: float = 0.5
     turn_lookahead: float | None = None
     weight: float = 500.0
     climb_weight: float = 0.1
@@ -807,19 +815,22 @@ class FixedWingSafety:
                 raise ValueError(f"FixedWingSafety.{name} must be finite and >= 0, got {v}")
         if not math.isfinite(self.floor_m):
             raise ValueError(f"FixedWingSafety.floor_m must be finite, got {self.floor_m}")
+        if not 0.0 < self.accel_factor <= 1.0:
+            raise ValueError(f"FixedWingSafety.accel_factor must be in (0, 1], got "
+                             f"{self.accel_factor}")
         if self.turn_lookahead is not None and not (
                 math.isfinite(self.turn_lookahead) and self.turn_lookahead >= 0):
             raise ValueError("FixedWingSafety.turn_lookahead must be >= 0 or None")
 
     def climb_stop_s(self, spec: FixedWingSpec) -> float:
         """``c_z`` [s]: stopping distance per m/s of descent (chord bound + lag)."""
-        return spec.vz_max_m_s / (2.0 * spec.uz_max_m_s2) + self.lag_s
+        return spec.vz_max_m_s / (2.0 * self.accel_factor * spec.uz_max_m_s2) + self.lag_s
 
     def lookahead_s(self, spec: FixedWingSpec) -> float:
         """``T`` [s] of the domain rows."""
         if self.turn_lookahead is not None:
             return float(self.turn_lookahead)
-        return turn_lookahead_s(spec, lag_s=self.turn_lag_s)
+        return turn_lookahead_s(spec, lag_s=self.turn_lag_s, accel_factor=self.accel_factor)
 
     def bounds(self, pos_lb: ArrayLike | None, pos_ub: ArrayLike | None
                ) -> tuple[FloatArray, FloatArray]:

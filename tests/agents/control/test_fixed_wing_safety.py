@@ -52,7 +52,8 @@ def test_turn_lookahead_matches_table_3_1() -> None:
     # 90 deg from straight flight at 0.3 deg/s^2: ~24.5 s, ~19 s of forward travel
     t = turn_lookahead_s(SPEC, lag_s=0.0)
     assert 17.0 < t < 21.0
-    assert FixedWingSafety().climb_stop_s(SPEC) == 2.0 / 0.32 + 1.0
+    assert FixedWingSafety().climb_stop_s(SPEC) == 2.0 / (2 * 0.5 * 0.16) + 1.0
+    assert FixedWingSafety(accel_factor=1.0).climb_stop_s(SPEC) == 2.0 / 0.32 + 1.0
 
 
 def test_dive_probe_stays_above_the_floor_margin() -> None:
