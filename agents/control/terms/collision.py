@@ -221,9 +221,13 @@ def _dominated(lo_x: FloatArray, hi_x: FloatArray, cof: FloatArray, rhs: FloatAr
     if r == 0:
         return out
     cand = np.ones((r, ng), dtype=bool) if candidates is None else candidates
-    _, pattern = np.unique(cof.reshape(r, -1), axis=0, return_inverse=True)
-    pattern = pattern.ravel()
-    for pt in np.unique(pattern):
+    # group rows by coefficient pattern (a dict of row bytes: np.unique(axis=0)
+    # sorts structured views and cost ~4 ms of the ~8 ms model build per step)
+    flat = np.ascontiguousarray(cof.reshape(r, -1))
+    ids: dict[bytes, int] = {}
+    pattern = np.fromiter((ids.setdefault(row.tobytes(), len(ids)) for row in flat),
+                          dtype=np.int64, count=r)
+    for pt in range(len(ids)):
         rows = np.flatnonzero(pattern == pt)
         cf = cof[rows[0]]  # (G, S, W)
         diff = cf[None, :, :, :] - cf[:, None, :, :]  # [i, j] = cof_j - cof_i
