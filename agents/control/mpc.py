@@ -167,9 +167,8 @@ class MpcSettings:
             than this fraction of ``time_limit_s`` is spent.
         neighbour_planes: every double integrator of the subsystem keeps
             its half-space of the separating plane with every *known* vehicle
-            it is engaged with (coasting within ``d_col + margin +
-            neighbour_radius_m`` over ``neighbour_engage_s``; radius 0 for a
-            pair in each other's subsystem),
+            it is engaged with (closing, and coasting within ``d_col + margin
+            + neighbour_radius_m`` over ``neighbour_engage_s``),
             see :mod:`agents.control.safety`; the safety filter then checks the
             first move against every known teammate, not only the subsystem.
         neighbour_engage_s: look-ahead [s] of the engagement test.
@@ -962,8 +961,7 @@ class MpcController:
             contracts = plane_contracts(
                 team, everyone, dt_s=st.dt_s, horizon=st.horizon, n_d=st.n_d,
                 d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
-                engage_s=st.neighbour_engage_s, radius_m=st.neighbour_radius_m,
-                comm_range_m=st.comm_range_m, max_subsystem=st.max_subsystem)
+                engage_s=st.neighbour_engage_s, radius_m=st.neighbour_radius_m)
             add_plane_contracts(prob, contracts, d_col_m=st.d_col_m,
                                 margin_m=st.collision_margin_m, weight=st.neighbour_weight)
         if st.floor_margin_m is not None and st.domain_lb_m is not None:

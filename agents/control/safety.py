@@ -8,12 +8,11 @@ at ~9 m/s, one step later 1.0 m). This module adds the standard
 "neighbours as obstacles" treatment of decentralized MPC, in a form that needs
 no binaries and that both vehicles of a pair compute alike:
 
-* :func:`engaged`: a pair is *engaged* when, coasting at their current
-  velocities, they come within ``d_col + margin + radius`` over the next
-  ``engage_s`` seconds (a time-to-collision test, symmetric in the pair).
+* :func:`engaged`: a pair is *engaged* when it is closing and, coasting at
+  the current velocities, comes within ``d_col + margin + radius`` over the
+  next ``engage_s`` seconds (a time-to-collision test, symmetric in the pair).
 * :func:`plane_contracts`: for every vehicle of the subsystem and every engaged
-  known vehicle (inside the subsystem or not; a pair that both MILPs
-  coordinate only on a collision course) the pair's
+  known vehicle (inside the subsystem or not) the pair's
   :func:`~agents.control.mpc.separating_plane` (computed from both braking
   manoeuvres, the same by both vehicles since it is ordered by id).
 * :func:`add_plane_contracts`: each subsystem vehicle stays in its half-space,
@@ -57,17 +56,24 @@ def _di(v: VehicleView, dim: int) -> bool:
 
 def engaged(a: VehicleView, b: VehicleView, *, d_safe_m: float, engage_s: float,
             radius_m: float) -> bool:
-    """Whether two vehicles, coasting at their current velocities, come within
-    ``d_safe_m + radius_m`` of each other within ``engage_s`` seconds
-    (symmetric in ``a`` and ``b``)."""
+    """Whether two vehicles are closing and, coasting at their current
+    velocities, come within ``d_safe_m + radius_m`` of each other within
+    ``engage_s`` seconds; or are closer than ``d_safe_m`` already (symmetric
+    in ``a`` and ``b``). A pair that is not closing (e.g. both at rest) is not
+    engaged: the first-step robustness and the safety filter cover the step
+    in which it starts to close."""
     dim = a.model.dim
     xa = np.asarray(a.state, dtype=float)
     xb = np.asarray(b.state, dtype=float)
     dp = xa[:dim] - xb[:dim]
+    if float(np.linalg.norm(dp)) < d_safe_m:
+        return True
     dv = xa[dim:2 * dim] - xb[dim:2 * dim] if xa.size >= 2 * dim and xb.size >= 2 * dim \
         else np.zeros(dim)
-    vv = float(dv @ dv)
-    t = 0.0 if vv < 1e-12 else min(max(-float(dp @ dv) / vv, 0.0), engage_s)
+    closing = -float(dp @ dv)
+    if closing <= 0.0:
+        return False
+    t = min(closing / float(dv @ dv), engage_s)
     return float(np.linalg.norm(dp + t * dv)) < d_safe_m + radius_m
 
 
@@ -91,31 +97,22 @@ def near_teammates(own: VehicleView, everyone: Sequence[VehicleView], *,
 
 def plane_contracts(team: Sequence[VehicleView], everyone: Sequence[VehicleView], *,
                     dt_s: float, horizon: int, n_d: int, d_col_m: float, margin_m: float,
-                    engage_s: float, radius_m: float, comm_range_m: float = math.inf,
-                    max_subsystem: int | None = None, samples: int = 4
+                    engage_s: float, radius_m: float, samples: int = 4
                     ) -> list[tuple[int, FloatArray, float]]:
-    """Half-space contracts of the subsystem's double integrators.
-
-    A pair gets a contract when it is :func:`engaged`. A pair whose vehicles
-    are in each other's subsystem (both MILPs coordinate it, sec. 2.4.3) is
-    engaged only on a collision course (radius 0); any other pair, where at
-    least one MILP plans without the other vehicle, already within
-    ``radius_m``. Both vehicles of a pair decide alike: the subsystems are
-    recomputed (:func:`~agents.control.mpc.select_subsystem`) from the known
-    states.
+    """Half-space contracts of the subsystem's double integrators: one for
+    every pair of a subsystem vehicle and a known vehicle (in the subsystem or
+    not) that is :func:`engaged`.
 
     Args:
         team: the subsystem, own vehicle first (index into the MILP's vehicles).
         everyone: all vehicles the own vehicle knows (may overlap ``team``).
         engage_s, radius_m: see :func:`engaged`.
-        comm_range_m, max_subsystem: of the subsystem selection (``None``:
-            every pair counts as mutual).
 
     Returns:
         ``(vehicle index in team, g, s)``: that vehicle keeps ``g . p >= s``
         (plus the separation half, added by :func:`add_plane_contracts`).
     """
-    from agents.control.mpc import select_subsystem, separating_plane  # mpc imports us
+    from agents.control.mpc import separating_plane  # mpc imports this module
 
     if not team:
         return []
@@ -123,18 +120,6 @@ def plane_contracts(team: Sequence[VehicleView], everyone: Sequence[VehicleView]
     known = {v.vehicle_id: v for v in everyone}
     known.update({v.vehicle_id: v for v in team})
     others = sorted(known.values(), key=lambda v: v.vehicle_id)
-    subsys: dict[str, set[str]] = {}
-
-    def members(v: VehicleView) -> set[str]:
-        if v.vehicle_id not in subsys:
-            if max_subsystem is None:
-                subsys[v.vehicle_id] = set(known)
-            else:
-                sel = select_subsystem(v, others, comm_range_m=comm_range_m,
-                                       max_subsystem=max_subsystem)
-                subsys[v.vehicle_id] = {u.vehicle_id for u in sel}
-        return subsys[v.vehicle_id]
-
     out: list[tuple[int, FloatArray, float]] = []
     for i, a in enumerate(team):
         if not _di(a, dim):
@@ -142,9 +127,8 @@ def plane_contracts(team: Sequence[VehicleView], everyone: Sequence[VehicleView]
         for b in others:
             if b.vehicle_id == a.vehicle_id or not _di(b, dim):
                 continue
-            mutual = b.vehicle_id in members(a) and a.vehicle_id in members(b)
             if not engaged(a, b, d_safe_m=d_col_m + margin_m, engage_s=engage_s,
-                           radius_m=0.0 if mutual else radius_m):
+                           radius_m=radius_m):
                 continue
             g, s, _ = separating_plane(a, b, dt_s=dt_s, horizon=horizon, n_d=n_d,
                                        samples=samples)
