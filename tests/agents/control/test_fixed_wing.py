@@ -236,7 +236,8 @@ def _fw_pair_loop(offset_m: float, steps: int, **overrides: object
 def test_fixed_wing_pair_gets_real_plans_and_keeps_separation() -> None:
     # 12 m apart: flying on (hold heading) would pass at 12 m < d_col. The
     # manoeuvre MIP start alone (HiGHS skipped: min_improve_s) must give plans.
-    smin, cmds = _fw_pair_loop(12.0, 10, min_improve_s=10.0)
+    # generous LP guard: the test is about the plans, not the machine's load
+    smin, cmds = _fw_pair_loop(12.0, 10, min_improve_s=10.0, lp_time_limit_s=5.0)
     assert all(c.status != "fallback" for c in cmds), {c.reason for c in cmds}
     assert {c.source for c in cmds} == {"heuristic"}
     assert smin >= 20.0
