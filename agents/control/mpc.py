@@ -1441,13 +1441,20 @@ class MpcController:
         coop = None
         if (st.collision != "off" and isinstance(own.model, DoubleIntegrator)
                 and (mates or everyone)):
-            # the same separating planes as every teammate that falls back too
+            # the same separating planes as every teammate that falls back too;
+            # above the floor margin where the LP allows, else the domain box
+            domains = [(st.domain_lb_m, st.domain_ub_m)]
+            if st.floor_margin_m is not None and st.domain_lb_m is not None:
+                lb = (*st.domain_lb_m[:-1], st.domain_lb_m[-1] + st.floor_margin_m)
+                domains.insert(0, (lb, st.domain_ub_m))
             try:
-                coop = cooperative_fallback(
-                    own, list(everyone) or mates, dt_s=st.dt_s, horizon=st.horizon,
-                    n_d=st.n_d, d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
-                    domain=(st.domain_lb_m, st.domain_ub_m),
-                    time_limit_s=self._lp_limit_s, threads=st.threads)
+                for dom in domains:
+                    coop = cooperative_fallback(
+                        own, list(everyone) or mates, dt_s=st.dt_s, horizon=st.horizon,
+                        n_d=st.n_d, d_col_m=st.d_col_m, margin_m=st.collision_margin_m,
+                        domain=dom, time_limit_s=self._lp_limit_s, threads=st.threads)
+                    if coop is not None:
+                        break
             except Exception as exc:  # noqa: BLE001 - fall through to braking/evasion
                 self._log.warn("coop", "MPC for %s: cooperative fallback failed: %s",
                                own.vehicle_id, exc)
