@@ -287,6 +287,16 @@ def test_inter_sample_head_on_keeps_d_col_between_samples() -> None:
 
 
 # ------------------------------------------------------ first-step robustness
+def _crossing_pair(model: DoubleIntegrator, xa: np.ndarray, xb: np.ndarray
+                   ) -> tuple[SubsystemProblem, PairSeparation]:
+    """Two vehicles at ``xa``/``xb`` heading for goals on the other's side
+    (horizon 4, inter-sample hard avoidance with d_col = 2 m)."""
+    prob = SubsystemProblem.build([model, model], [xa, xb], horizon=4, dt_s=1.0)
+    add_distance(prob.milp, prob.vehicles[0].pos[1:], np.array([20.0, 0.0]), n_d=8, cost=1.0)
+    add_distance(prob.milp, prob.vehicles[1].pos[1:], np.array([-10.0, 0.0]), n_d=8, cost=1.0)
+    return prob, add_collision_avoidance(prob, d_col_m=2.0, inter_sample=True)
+
+
 def test_first_step_is_safe_against_any_teammate_input() -> None:
     """Own vehicle crossing a teammate's path: when the robustness slacks are 0,
     the own first move keeps d_col from the teammate whatever (box-limited)
@@ -301,12 +311,7 @@ def test_first_step_is_safe_against_any_teammate_input() -> None:
     for _ in range(25):
         xa = np.r_[0.0, 0.0, rng.uniform(-4, 4, dim)]
         xb = np.r_[rng.uniform(6, 12), rng.uniform(-6, 6), rng.uniform(-6, 0), rng.uniform(-3, 3)]
-        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=4, dt_s=1.0)
-        add_distance(prob.milp, prob.vehicles[0].pos[1:], np.array([20.0, 0.0]), n_d=8,
-                     cost=1.0)
-        add_distance(prob.milp, prob.vehicles[1].pos[1:], np.array([-10.0, 0.0]), n_d=8,
-                     cost=1.0)
-        sep = add_collision_avoidance(prob, d_col_m=2.0, inter_sample=True)
+        prob, sep = _crossing_pair(model, xa, xb)
         rob = add_first_step_robustness(prob, sep, d_col_m=2.0)
         res = prob.solve(time_limit_s=10.0)
         assert res.ok and res.x is not None
@@ -337,12 +342,7 @@ def test_coasting_condition_against_the_teammates_current_state() -> None:
     for _ in range(25):
         xa = np.r_[0.0, 0.0, rng.uniform(-4, 4, dim)]
         xb = np.r_[rng.uniform(8, 16), rng.uniform(-6, 6), rng.uniform(-6, 0), rng.uniform(-3, 3)]
-        prob = SubsystemProblem.build([model, model], [xa, xb], horizon=4, dt_s=1.0)
-        add_distance(prob.milp, prob.vehicles[0].pos[1:], np.array([20.0, 0.0]), n_d=8,
-                     cost=1.0)
-        add_distance(prob.milp, prob.vehicles[1].pos[1:], np.array([-10.0, 0.0]), n_d=8,
-                     cost=1.0)
-        sep = add_collision_avoidance(prob, d_col_m=2.0, inter_sample=True)
+        prob, sep = _crossing_pair(model, xa, xb)
         rob = add_first_step_robustness(prob, sep, d_col_m=2.0, margin_m=0.5,
                                         coast_teammate="current")
         res = prob.solve(time_limit_s=10.0)
