@@ -13,6 +13,7 @@ finishes with a result.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import signal
@@ -25,6 +26,7 @@ from typing import Any
 
 import httpx
 import pytest
+from polling import wait_until
 
 from agents.transport.zenoh_session import free_port, loopback
 from backend.core.security import Role
@@ -35,18 +37,8 @@ from backend.db.engine import create_db_engine, make_session_factory
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        with contextlib.suppress(httpx.TransportError):
-            value = predicate()
-            if value:
-                return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what}: not within {timeout_s} s")
-        time.sleep(0.2)
+#: the service may be between restarts: a refused connection counts as "not yet"
+wait_for = functools.partial(wait_until, retry_on=(httpx.TransportError,), interval_s=0.2)
 
 
 class Server:

@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from polling import wait_until
 from sqlalchemy import Engine
 
 from agents.transport.zenoh_session import free_port, loopback
@@ -37,17 +38,6 @@ def quick_scenario(duration: float = 16.0) -> dict[str, Any]:
     doc.update(name="service-e2e", duration=duration, plant="point_mass")
     doc["mpc"].update(horizon=6, time_limit=0.2)
     return doc
-
-
-def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what}: not within {timeout_s} s")
-        time.sleep(0.1)
 
 
 class Live:
@@ -88,10 +78,10 @@ class Live:
             rows = self.get(f"/missions/{mid}/telemetry", limit=5000)["items"]
             return {r["vehicle_id"] for r in rows} >= set(vehicles)
 
-        wait_for(ok, 60, "telemetry from every vehicle")
+        wait_until(ok, 60, "telemetry from every vehicle")
 
     def ended(self, mid: int, timeout_s: float = 90) -> str:
-        return str(wait_for(lambda: self.status(mid) not in ("running", "paused")
+        return str(wait_until(lambda: self.status(mid) not in ("running", "paused")
                             and self.status(mid), timeout_s, "the mission's end"))
 
 
@@ -136,7 +126,7 @@ def test_launch_edit_while_flying_and_read_back_everything(live: Live) -> None:
     assert edit.status_code == 200, edit.text
     version = edit.json()["version"]
     assert edit.json()["published"] is True
-    wait_for(lambda: live.get(f"/missions/{mid}/checkpoints")["acknowledged_version"] == version,
+    wait_until(lambda: live.get(f"/missions/{mid}/checkpoints")["acknowledged_version"] == version,
              30, "every agent acknowledges the edited set")
     assert live.ended(mid) == "finished"
 
@@ -176,7 +166,7 @@ def test_a_killed_agent_is_reported_within_3_s_and_the_mission_goes_on(
         vehicles = {v["vehicle_id"]: v for v in live.get(f"/missions/{mid}")["vehicles"]}
         return bool(live.events(mid, "vehicle_lost")) and vehicles["uav1"]["alive"] is False
 
-    wait_for(lost, 3.0 - (time.monotonic() - killed), "vehicle_lost event and alive=false")
+    wait_until(lost, 3.0 - (time.monotonic() - killed), "vehicle_lost event and alive=false")
     ev = live.events(mid, "vehicle_lost")
     assert [e["vehicle_id"] for e in ev] == ["uav1"]
     assert live.ended(mid) == "finished"  # uav0 flies to the end
@@ -190,12 +180,12 @@ def test_pause_then_stop_ends_the_processes_and_keeps_a_result(live_sqlite: Live
     mid = live.launch(quick_scenario(60.0), fast=True)
     live.flying(mid)
     assert live.post(f"/missions/{mid}/pause").json()["status"] == "paused"
-    wait_for(lambda: {r["mode"] for r in live.get(f"/missions/{mid}/telemetry",
+    wait_until(lambda: {r["mode"] for r in live.get(f"/missions/{mid}/telemetry",
                                                   limit=5000)["items"]} >= {"paused"},
              30, "agents report mode paused")
     pids = live.service.supervisor.processes(mid)
     assert live.post(f"/missions/{mid}/stop").json()["status"] == "stopped"
-    wait_for(lambda: live.get(f"/missions/{mid}")["has_result"], 30, "the result document")
+    wait_until(lambda: live.get(f"/missions/{mid}")["has_result"], 30, "the result document")
     assert live.status(mid) == "stopped"
     modes = {r["mode"] for r in live.get(f"/missions/{mid}/telemetry", limit=5000)["items"]}
     assert "stopped" in modes
@@ -209,5 +199,5 @@ def test_pause_then_stop_ends_the_processes_and_keeps_a_result(live_sqlite: Live
             return False
         return True
 
-    wait_for(gone, 15, "the mission's processes end")
+    wait_until(gone, 15, "the mission's processes end")
     assert "vehicle_lost" not in [e["kind"] for e in live.events(mid)]

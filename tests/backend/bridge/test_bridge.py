@@ -7,11 +7,12 @@ registry keys, as an agent process does.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
 import zenoh
+from polling import wait_until
 from sqlalchemy import Engine, select
 
 from agents.agent.history import AgentHistory
@@ -58,17 +59,6 @@ DOC: dict[str, Any] = {
                  {"id": "uav1", "kind": "quadrotor", "start": [5, 5, 10], "v_max": 8, "u_max": 3}],
     "checkpoints": [{"id": "cp0", "position": [10, 20, 10], "penalty": 1, "priority": 1}],
 }
-
-
-def wait_until(predicate: Callable[[], Any], timeout_s: float = 10.0) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"condition not met within {timeout_s} s")
-        time.sleep(0.05)
 
 
 @pytest.fixture

@@ -12,11 +12,12 @@ history.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
 import pytest
+from polling import wait_until
 from sqlalchemy import Engine
 
 from agents.agent.history import AgentHistory
@@ -56,17 +57,6 @@ DOC: dict[str, Any] = {
     "vehicles": [{"id": "uav0", "kind": "quadrotor", "start": [0, 0, 10], "v_max": 8, "u_max": 3}],
     "checkpoints": [{"id": "cp0", "position": [10, 20, 10], "penalty": 1, "priority": 1}],
 }
-
-
-def wait_until(predicate: Callable[[], Any], timeout_s: float = 10.0) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"condition not met within {timeout_s} s")
-        time.sleep(0.05)
 
 
 @pytest.fixture
