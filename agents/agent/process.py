@@ -25,19 +25,32 @@ positions of the tick, and queries a teammate's history when it comes (back)
 into range; the reply is the teammate's store as it was at the end of tick k-1
 (``HistoryRequest.as_of_tick``), so the run is deterministic for a seed. A vanished
 teammate never blocks the loop.
+
+Multi-hop relaying (sec. 3.4.5 / 4.6.2): the agent's ``State`` carries ``have``
+(what its measurement store holds, per origin), and an agent asks a teammate in
+range for the measurements it lacks whenever that teammate holds more of a
+third origin than it does (the same team-mode history query that hands over
+what was missed on recontact). So a measurement travels one hop per control
+step through any chain of agents in range of each other. A bridge vehicle
+(sec. 4.6.2) also asks every teammate in range, every step, for its view of
+the team (``HistoryRequest.team``: the newest State and Waypoints it holds of
+everyone), which it keeps in :attr:`AgentProcess.known` and hands on when
+asked; its goal point uses it (``BridgeRole.board``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import zenoh
 
 from agents.agent.cascade import Cascade, Event, StepInputs, TeamMessage, settings_from_scenario
@@ -126,6 +139,29 @@ class AgentOptions:
     fast_safety_limit_s: float = 30.0
     linger_s: float = 0.05
     history_capacity: Mapping[str, int] | None = None
+
+
+@dataclass
+class KnownTeammate:
+    """The newest State and Waypoints an agent holds of a teammate (direct or relayed)."""
+
+    state: State | None = None
+    waypoints: Waypoints | None = None
+
+    def offer(self, msg: State | Waypoints) -> bool:
+        """Keep ``msg`` if it is newer than what is held (same origin: by seq)."""
+        if isinstance(msg, State):
+            if self.state is None or msg.seq > self.state.seq:
+                self.state = msg
+                return True
+        elif self.waypoints is None or msg.seq > self.waypoints.seq:
+            self.waypoints = msg
+            return True
+        return False
+
+
+VIEW_TICKS_KEPT = 8
+"""Team-view snapshots kept (one per tick) to answer ``as_of_tick`` queries."""
 
 
 FALLBACK_WORK_CHECKS = 8
@@ -264,6 +300,19 @@ class AgentProcess:
         fast = (fast_mpc_overrides(o.fast_mpc_effort, safety_limit_s=o.fast_safety_limit_s)
                 if o.deterministic_budget else None)
         settings = settings_from_scenario(scenario, vehicle_id, mpc_overrides=fast)
+        self.known: dict[str, KnownTeammate] = {}
+        """Teammate id -> newest State / Waypoints held (heard directly or relayed)."""
+        if settings.bridge is not None:  # the goal point reads the relayed knowledge too
+            settings = dataclasses.replace(
+                settings, bridge=dataclasses.replace(settings.bridge, board=self.known))
+        self._is_bridge = settings.bridge is not None
+        self._views: dict[int, tuple[list[State], list[Waypoints]]] = {}
+        self._own_wps: Waypoints | None = None
+        self._have_cache: tuple[int, dict[str, int]] = (-1, {})
+        self.relayed = 0
+        """Measurements of a third origin merged from teammates' replies."""
+        self._relay_queries = 0
+        self._relay_first_s: float | None = None
         budget = (lambda: 0.0) if self.options.deterministic_budget else None
         self.cascade = Cascade(settings, timer=timer, mpc_budget_clock=budget)
         self.comm = CommModel.from_scenario(scenario)
@@ -327,8 +376,57 @@ class AgentProcess:
             return set(self._vanished)
 
     def _on_history(self, req: HistoryRequest) -> HistoryReply:
-        return self.history.answer(req, responder=self.vid, team=lambda have, tick: (
+        rep = self.history.answer(req, responder=self.vid, team=lambda have, tick: (
             self.cascade.missing_for(have, as_of_step=tick)))
+        if req.team and req.seq_from is None:
+            views = self._views  # snapshots are replaced, never mutated: safe to read here
+            if req.as_of_tick is not None:  # lockstep: that tick's view or none (determinism)
+                view = views.get(req.as_of_tick)
+            else:
+                view = views[max(views)] if views else None
+            if view is not None:
+                states = [m for m in view[0] if m.vehicle != req.requester]
+                wps = [m for m in view[1] if m.vehicle != req.requester]
+                rep = msgspec.structs.replace(rep, states=states, waypoints=wps)
+        return rep
+
+    def _store_have(self) -> dict[str, int]:
+        n = len(self.cascade.store)
+        if self._have_cache[0] != n:
+            self._have_cache = (n, self.cascade.store.have())
+        return dict(self._have_cache[1])
+
+    def _learn(self, msgs: Sequence[Any]) -> None:
+        """Keep the newest State / Waypoints of every teammate among ``msgs``."""
+        for m in msgs:
+            if isinstance(m, (State, Waypoints)) and m.vehicle != self.vid \
+                    and m.vehicle in self._team:
+                self.known.setdefault(m.vehicle, KnownTeammate()).offer(m)
+
+    def _snapshot_view(self, tick: int, own_state: State | None) -> None:
+        """The team view as of the end of ``tick`` (what a ``team`` query gets)."""
+        others = [k for v, k in sorted(self.known.items()) if v != self.vid]
+        states = [k.state for k in others if k.state is not None]
+        wps = [k.waypoints for k in others if k.waypoints is not None]
+        # the own vehicle too (a bridge's goal rule reads its own place from the board)
+        self.known[self.vid] = KnownTeammate(own_state, self._own_wps)
+        if own_state is not None:
+            states.append(own_state)
+        if self._own_wps is not None:
+            wps.append(self._own_wps)
+        views = dict(self._views)
+        views[tick] = (states, wps)
+        for old in [t for t in views if t <= tick - VIEW_TICKS_KEPT]:
+            del views[old]
+        self._views = views
+
+    def _relay_due(self, vid: str, mine: Mapping[str, int]) -> bool:
+        """``vid`` holds measurements of a third origin that this agent lacks."""
+        k = self.known.get(vid)
+        st = None if k is None else k.state
+        if st is None:
+            return False
+        return any(o not in (self.vid, vid) and s > mine.get(o, -1) for o, s in st.have.items())
 
     def stop(self) -> None:
         """Ask the loop to end (thread-safe; e.g. from a SIGTERM handler)."""
@@ -359,23 +457,50 @@ class AgentProcess:
             self.filter.offer(msg.vehicle, f"{stream}:{msg.seq}", msg.t_s, msg)
         return self.filter.release(tick.t_s)
 
-    def _handover(self, tick: Tick) -> None:
-        """Query teammates that came (back) into range, or that may fill gaps."""
-        if not tick.positions:
-            return
-        near = set(self.comm.neighbors(tick.positions, self.vid)) - self._gone()
+    def _handover(self, tick: Tick, received: Sequence[TeamMessage] = ()) -> None:
+        """Query teammates that came (back) into range, that may fill gaps, or relay.
+
+        Relay: a teammate in range whose last State says it holds measurements
+        of a third origin that this agent lacks (counting ``received``, which
+        the cascade merges in this step); a bridge asks every teammate in range
+        every step, for its team view too.
+        """
+        if tick.positions:
+            near = set(self.comm.neighbors(tick.positions, self.vid)) - self._gone()
+        else:  # live flight: the radio decides; who was heard lately is in range
+            near = set(self.cascade.teammates_in_range(tick.t_s)) - self._gone()
         new = near - self._neighbors
         self._neighbors = near
+        if not near:
+            return
         gaps = self.cascade.store.has_gaps()
+        extra: dict[str, set[int]] = {}
+        for m in received:
+            if isinstance(m, Measurement):
+                extra.setdefault(m.vehicle, set()).add(m.seq)
+
+        def held() -> dict[str, int]:
+            have = self._store_have()
+            for o, seqs in extra.items():
+                k = have.get(o, -1)
+                while k + 1 in seqs:
+                    k += 1
+                have[o] = k
+            return have
+
+        mine = held()
         for vid in sorted(near):
-            due = vid in new and tick.seq > 0
+            recontact = vid in new and tick.seq > 0 and bool(tick.positions)
+            due = recontact
             if gaps and tick.seq - self._history_at.get(vid, -10**9) >= \
                     self.options.history_retry_ticks:
                 due = True
-            if not due:
+            relay = tick.seq > 0 and (self._is_bridge or self._relay_due(vid, mine))
+            if not (due or relay):
                 continue
-            self._history_at[vid] = tick.seq
-            req = HistoryRequest(requester=self.vid, have=self.cascade.store.have(),
+            if due:
+                self._history_at[vid] = tick.seq
+            req = HistoryRequest(requester=self.vid, have=mine, team=self._is_bridge,
                                  as_of_tick=tick.seq - 1 if tick.lockstep else None)
             try:
                 rep = request(self.session, self.keys.history(vid), req, HistoryReply,
@@ -383,9 +508,22 @@ class AgentProcess:
             except (TimeoutError, ProtocolError) as exc:
                 self._publish_event(Event(tick.t_s, "history_failed", f"{vid}: {exc}"))
                 continue
+            self._learn(rep.states)
+            self._learn(rep.waypoints)
+            store = self.cascade.store
+            fresh = {m.id: m for m in rep.measurements if m.id not in store}
             n = self.cascade.merge_history(rep.measurements)
+            if not due:
+                self._relay_queries += 1
             if n:
-                self._publish_event(Event(tick.t_s, "history", f"{n} measurements from {vid}"))
+                third = sum(1 for m in fresh.values() if m.vehicle not in (vid, self.vid))
+                self.relayed += third
+                if third and self._relay_first_s is None:
+                    self._relay_first_s = tick.t_s
+                if due:
+                    self._publish_event(Event(tick.t_s, "history",
+                                              f"{n} measurements from {vid}"))
+                mine = held()
 
     def _next_tick(self, prev: int) -> Tick | None:
         """The next world tick; None when stopped or after ``tick_timeout_s`` without one."""
@@ -420,7 +558,8 @@ class AgentProcess:
             t_step = self._timer()
             cpu_step = time.thread_time()
             received = self._deliver(tick)
-            self._handover(tick)
+            self._learn(received)
+            self._handover(tick, received)
             state = self.port.get_state()
             meas = self.port.take_measurement() if self.cascade.measurement_due(now) else None
             cps, cmds = self.inbox.take_control()
@@ -430,14 +569,20 @@ class AgentProcess:
             c = actions.command
             self.port.send_velocity(c.vel_enu_m_s, t_s=now, yaw_rate_rad_s=c.yaw_rate_rad_s,
                                     speed_m_s=c.speed_m_s)
+            own_state: State | None = None
             for msg in actions.publish:
                 stream = _stream_of(msg)
+                if isinstance(msg, State):  # tell teammates what it holds (relaying)
+                    msg = own_state = msgspec.structs.replace(msg, have=self._store_have())
+                elif isinstance(msg, Waypoints):
+                    self._own_wps = msg
                 if stream != "plan":  # the plan is a live view only, never stored
                     self.history.record(stream, msg, tick=tick.seq)
                 self._pubs[stream].put(msg)
             for e in actions.events:
                 self._publish_event(e)
             self.cascade.store.mark(tick.seq)
+            self._snapshot_view(tick.seq, own_state)
             if actions.mpc_time_s is not None:
                 self._mpc_s.append(actions.mpc_time_s)
             if actions.design_time_s is not None:
@@ -455,6 +600,11 @@ class AgentProcess:
             if actions.done and not done_published:
                 done_published = True
                 self._publish_event(Event(now, "done", "stopped by command"))
+        if self.relayed or self._relay_queries:
+            first = "" if self._relay_first_s is None else f", first at t={self._relay_first_s:g}"
+            self._publish_event(Event(now, "relay", f"{self.relayed} measurements of other "
+                                      f"origins relayed by teammates ({self._relay_queries} "
+                                      f"relay queries{first})"))
         report = self.report(now)
         self._pubs["report"].put(report)
         return report
@@ -467,7 +617,7 @@ class AgentProcess:
             mpc_status=dict(self._mpc_status), events=dict(self._events),
             n_measurements=len(self.cascade.store),
             theta_hat=tuple(float(x) for x in self.cascade.theta_hat),  # type: ignore[arg-type]
-            done=self.cascade.done)
+            done=self.cascade.done, relayed_measurements=self.relayed)
 
     def close(self) -> None:
         """Undeclare everything (the session stays open)."""

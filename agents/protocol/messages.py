@@ -88,6 +88,10 @@ class State(_Msg, tag="state", frozen=True, kw_only=True):
         checkpoint_version: version of the :class:`CheckpointSet` the agent
             applies (0: the mission document's checkpoints, no set received
             yet). The backend reads checkpoint acknowledgements from it.
+        have: measurements the agent holds: origin vehicle -> highest seq held
+            with no gap below it (as :attr:`HistoryRequest.have`; empty: not
+            told). A teammate in range that lacks some of them (of a third
+            origin) asks for them: multi-hop relaying (sec. 3.4.5, 4.6.2).
     """
 
     vehicle: str
@@ -103,10 +107,15 @@ class State(_Msg, tag="state", frozen=True, kw_only=True):
     link_ok: bool = True
     neighbors: tuple[str, ...] = ()
     checkpoint_version: int = 0
+    have: dict[str, int] = {}
 
     def __post_init__(self) -> None:
         _finite("state", (self.t_s, *self.pos_enu_m, *self.vel_enu_m_s, self.heading_rad,
                           self.yaw_rate_rad_s))  # fmt: skip
+        for vid, seq in self.have.items():
+            check_id(vid, what="state: vehicle id in have")
+            if seq < -1:
+                raise ValueError(f"state: have[{vid!r}] = {seq} is below -1")
 
 
 class Measurement(_Msg, tag="measurement", frozen=True, kw_only=True):
@@ -296,6 +305,9 @@ class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
             was at the end of this tick (so the reply does not depend on how far
             the replier has got in the current tick; determinism). ``None``: the
             history as it is now (live flights, ``--speed``, the backend).
+        team: team mode only: also send the replier's view of the team
+            (:attr:`HistoryReply.states` / :attr:`HistoryReply.waypoints`), so
+            a relay learns where teammates out of its range are and go.
     """
 
     requester: str
@@ -305,8 +317,12 @@ class HistoryRequest(_Msg, tag="history_request", frozen=True, kw_only=True):
     seq_to: int | None = None
     limit: int = HISTORY_PAGE_DEFAULT
     as_of_tick: int | None = None
+    team: bool = False
 
     def __post_init__(self) -> None:
+        if self.team and self.seq_from is not None:
+            raise ValueError("history request: team (the team view) is for team mode only, "
+                             "not with seq_from")
         for vid, seq in self.have.items():
             check_id(vid, what="history request: vehicle id in have")
             if seq < -1:
@@ -346,6 +362,10 @@ class HistoryReply(_Msg, tag="history_reply", frozen=True, kw_only=True):
             this seq. ``None``: nothing more in the range.
         oldest_seq: range mode: oldest seq of ``kind`` still held (the history
             is bounded: older ones are gone for good); ``None``: none held.
+        states: team view (request ``team``): the newest :class:`State` the
+            responder holds of every teammate and of itself, heard directly or
+            relayed, one per vehicle (as of ``as_of_tick``).
+        waypoints: team view: the newest :class:`Waypoints` likewise.
     """
 
     responder: str
@@ -354,6 +374,8 @@ class HistoryReply(_Msg, tag="history_reply", frozen=True, kw_only=True):
     items: list[HistoryItem] = []
     next_seq: int | None = None
     oldest_seq: int | None = None
+    states: list[State] = []
+    waypoints: list[Waypoints] = []
 
     def __post_init__(self) -> None:
         cls = HISTORY_CLASSES[self.kind]
@@ -505,6 +527,8 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
         n_measurements: measurements held at the end (own and teammates').
         theta_hat: final estimate (Q kg, Kx m^2/s, x0 m, y0 m, z0 m, t0 s).
         done: finished by a stop command (else by the end of the mission).
+        relayed_measurements: measurements of a third origin merged from
+            teammates' history replies (relayed to this agent, multi-hop).
     """
 
     vehicle: str
@@ -521,6 +545,7 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
     theta_hat: tuple[float, float, float, float, float, float]
     done: bool = False
     tick_cpu_s: list[float] = []
+    relayed_measurements: int = 0
 
 
 Message = (

@@ -1,10 +1,12 @@
 """Communication bridge end to end (thesis sec. 4.6.2): real world and agent processes
 over Zenoh on loopback, point-mass plant. Two sensors patrol checkpoints 170 m apart
 with a 100 m radio; a third quadrotor between them keeps them linked only with the
-bridge role."""
+bridge role, and relays each sensor's measurements to the other (multi-hop: the
+sensors are out of each other's range after the first seconds)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -52,3 +54,34 @@ def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(tmp_path:
     assert linked[False] < 0.6
     end = {v: tr[-1] for v, tr in with_role["trajectories"].items()}
     assert abs(end["r"][1]) < 15.0  # holding the midpoint between the sensors (x = 0)
+
+
+def relayed(doc: dict[str, Any]) -> dict[str, int]:
+    """Vehicle -> measurements of other origins relayed to it (its end-of-mission event)."""
+    out = {}
+    for v, _t, kind, detail in doc["events"]:
+        if kind == "relay":
+            m = re.match(r"(\d+) measurements of other origins relayed", detail)
+            assert m is not None, detail
+            out[v] = int(m.group(1))
+    return out
+
+
+def test_bridge_relays_each_sensors_measurements_to_the_other(tmp_path: Path) -> None:
+    doc = run_simulation(scenario(bridge=True), SimulateOptions(timeout_s=300,
+                                                                log_dir=tmp_path / "logs"))
+    assert doc["linked_fraction"] > 0.9
+    tr = doc["trajectories"]
+    # a and b are out of each other's range most of the mission: only the relay links them
+    apart = sum(1 for ra, rb in zip(tr["a"], tr["b"])
+                if sum((x - y) ** 2 for x, y in zip(ra[1:4], rb[1:4])) ** 0.5 > RANGE_M)
+    assert apart > 0.6 * len(tr["a"])
+    total = doc["measurements"]
+    held = doc["measurements_per_vehicle"]
+    per_vehicle = total // 3
+    # without relaying a sensor held its own, the relay's and what the other took while
+    # in range (32 of 45 on this scenario); with it, everything but the last few in flight
+    for v in ("a", "b"):
+        assert held[v] >= total - 3, (v, held, total)
+    n = relayed(doc)
+    assert n["a"] >= per_vehicle // 2 and n["b"] >= per_vehicle // 2, n
