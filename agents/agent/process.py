@@ -498,6 +498,10 @@ class AgentProcess:
             relay = tick.seq > 0 and (self._is_bridge or self._relay_due(vid, mine))
             if not (due or relay):
                 continue
+            if not due and tick.positions and self.comm.delivery(
+                    vid, self.vid, f"relay:{tick.seq}", tick.positions[vid],
+                    tick.positions[self.vid]) is None:
+                continue  # the comm model's loss applies to relaying as to any message
             if due:
                 self._history_at[vid] = tick.seq
             req = HistoryRequest(requester=self.vid, have=mine, team=self._is_bridge,
