@@ -39,9 +39,19 @@ def scenario(*, bridge: bool) -> Scenario:
         "plant": "point_mass"})
 
 
-def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(tmp_path: Path) -> None:
-    docs = {b: run_simulation(scenario(bridge=b), SimulateOptions(
-        timeout_s=300, log_dir=tmp_path / f"logs_{b}")) for b in (True, False)}
+def run(tmp: Path, *, bridge: bool) -> dict[str, Any]:
+    return run_simulation(scenario(bridge=bridge), SimulateOptions(timeout_s=300,
+                                                                   log_dir=tmp / "logs"))
+
+
+@pytest.fixture(scope="module")
+def bridge_doc(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    return run(tmp_path_factory.mktemp("bridge"), bridge=True)
+
+
+def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(
+        tmp_path: Path, bridge_doc: dict[str, Any]) -> None:
+    docs = {True: bridge_doc, False: run(tmp_path, bridge=False)}
     linked = {b: connected_fraction(d["trajectories"], RANGE_M, pair=("a", "b"))
               for b, d in docs.items()}
     with_role = docs[True]
@@ -67,9 +77,9 @@ def relayed(doc: dict[str, Any]) -> dict[str, int]:
     return out
 
 
-def test_bridge_relays_each_sensors_measurements_to_the_other(tmp_path: Path) -> None:
-    doc = run_simulation(scenario(bridge=True), SimulateOptions(timeout_s=300,
-                                                                log_dir=tmp_path / "logs"))
+def test_bridge_relays_each_sensors_measurements_to_the_other(
+        bridge_doc: dict[str, Any]) -> None:
+    doc = bridge_doc
     assert doc["linked_fraction"] > 0.9
     tr = doc["trajectories"]
     # a and b are out of each other's range most of the mission: only the relay links them
@@ -85,3 +95,13 @@ def test_bridge_relays_each_sensors_measurements_to_the_other(tmp_path: Path) ->
         assert held[v] >= total - 3, (v, held, total)
     n = relayed(doc)
     assert n["a"] >= per_vehicle // 2 and n["b"] >= per_vehicle // 2, n
+
+
+def test_a_seeded_bridge_run_with_relaying_is_reproducible(
+        tmp_path: Path, bridge_doc: dict[str, Any]) -> None:
+    # relay queries answer from the replier's snapshot of the previous tick
+    # (as_of_tick): the lockstep run stays deterministic for a seed
+    again = run(tmp_path, bridge=True)
+    assert again["trajectories"] == bridge_doc["trajectories"]
+    assert again["measurements_per_vehicle"] == bridge_doc["measurements_per_vehicle"]
+    assert relayed(again) == relayed(bridge_doc)
