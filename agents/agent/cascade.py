@@ -57,6 +57,7 @@ from agents.agent.bridge import BridgeRole, bridge_goal, bridge_role
 from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
 from agents.control.fixed_wing import FixedWing
 from agents.control.mpc import MpcCommand, MpcController, MpcSettings, VehicleView
+from agents.control.safety import GuardNeighbour, GuardResult, separation_guard
 from agents.control.terms.checkpoints import Checkpoints, advance_penalties
 from agents.design.problem import DesignResult, DesignSettings, VehicleDesignInput, design_waypoints
 from agents.estimation.nllsq import EstimatorSettings, estimate
@@ -105,6 +106,29 @@ class VehicleInfo:
 
 
 @dataclass(frozen=True)
+class GuardSettings:
+    """The separation guard on the velocity set-point
+    (:func:`agents.control.safety.separation_guard`, docs/numerics.md
+    "Fallbacks the team agrees on, and the safety filter").
+
+    Attributes:
+        decel_m_s2: braking deceleration the guard counts on [m/s^2] (the
+            plant's limit is u_max per axis, reached only for large changes).
+        lag_s: time constant of the vehicle's velocity loop [s] (stopping
+            distance ``s^2 / (2 decel) + lag s``).
+        stale_accel_m_s2: a teammate's position is extrapolated from its last
+            State at its velocity; its true position may be off by up to
+            ``stale_accel * age^2 / 2`` (taken off the gap).
+        margin_m: kept on top of d_col [m] (plant noise).
+    """
+
+    decel_m_s2: float = 2.5
+    lag_s: float = 0.5
+    stale_accel_m_s2: float = 1.5
+    margin_m: float = 0.5
+
+
+@dataclass(frozen=True)
 class CascadeSettings:
     """Everything the cascade needs from the mission document.
 
@@ -133,6 +157,8 @@ class CascadeSettings:
         bridge: the relay task of a ``role: "bridge"`` vehicle (sec. 4.6.2,
             agents/agent/bridge.py): its MPC goal is the bridge goal point;
             no designs, no patrol. None: a sensor vehicle.
+        guard: the last-line separation filter on the velocity set-point of a
+            quadrotor (:class:`GuardSettings`); None: off.
     """
 
     vehicle_id: str
@@ -159,6 +185,7 @@ class CascadeSettings:
     domain_ub_m: tuple[float, float, float] = (500.0, 500.0, 250.0)
     home_gain_1_s: float = 0.5
     bridge: BridgeRole | None = None
+    guard: GuardSettings | None = field(default_factory=lambda: GuardSettings())
 
     def __post_init__(self) -> None:
         if self.vehicle_id not in self.team:
@@ -496,6 +523,17 @@ def penalty_step(penalties: FloatArray, positions: FloatArray, checkpoint_pos: F
     return advance_penalties(p, visited, growth=growth), visited
 
 
+def _guard_detail(cmd: MpcCommand, g: GuardResult) -> str:
+    """Why the guard changed a set-point (the event's detail)."""
+    out = (f"{cmd.status}/{cmd.source} set-point cut to "
+           f"({', '.join(f'{v:.2f}' for v in g.velocity)}) m/s; nearest {g.nearest_m:.2f} m")
+    if g.binding:
+        out += f"; binding {', '.join(g.binding)}"
+    if g.violation_m_s > 1e-6:
+        out += f"; {g.violation_m_s:.2f} m/s over the allowance (boxed in)"
+    return out
+
+
 @dataclass
 class _Teammate:
     state: State | None = None
@@ -657,6 +695,13 @@ class Cascade:
                 events.append(Event(now_s, "mpc_fallback", cmd.reason))
             self._plan = np.asarray(cmd.plan_m, dtype=float)
             setpoint = self._setpoint(cmd, x)
+            guarded = self._guard(now_s, x, setpoint)
+            if guarded is not None and guarded.changed:
+                v = guarded.velocity
+                setpoint = VelocitySetpoint((float(v[0]), float(v[1]), float(v[2])),
+                                            yaw_rate_rad_s=setpoint.yaw_rate_rad_s,
+                                            speed_m_s=setpoint.speed_m_s)
+                events.append(Event(now_s, "separation_guard", _guard_detail(cmd, guarded)))
         else:
             setpoint = self._hold_or_home(x, np.asarray(own.pos_enu_m, float))
             self._plan = None
@@ -883,6 +928,38 @@ class Cascade:
         if st.checkpoints and self._cp_ids:
             cps = Checkpoints.make(self._cp_pos, self._penalties, priorities=self._cp_priority)
         return self.mpc.step(own, self._teammate_views(now_s), cps)
+
+    def _guard(self, now_s: float, x: FloatArray, sp: VelocitySetpoint) -> GuardResult | None:
+        """The separation guard on a quadrotor's set-point against every
+        teammate heard (not only the MPC's subsystem); None when it does not
+        apply (guard off, fixed-wing, nobody known)."""
+        st = self.settings
+        g = st.guard
+        spec = self.me.spec
+        if g is None or not isinstance(spec, QuadrotorSpec):
+            return None
+        mates = []
+        for vid in self.teammates_in_range(now_s):
+            s = self._teammates[vid].state
+            if s is None:
+                continue
+            age = max(0.0, now_s - s.t_s)
+            pos = np.asarray(s.pos_enu_m, float) + age * np.asarray(s.vel_enu_m_s, float)
+            # a quadrotor that flies runs this guard too and keeps its half of
+            # the gap; a fixed-wing (cannot stop) or a hovering one (paused,
+            # stopped: no guard) leaves the whole gap to this vehicle
+            share = 0.5 if (st.team[vid].kind == "quadrotor" and s.mode == "flying") else 1.0
+            mates.append(GuardNeighbour(vid, pos, share,
+                                        0.5 * g.stale_accel_m_s2 * age * age))
+        if not mates:
+            return None
+        z_min = None
+        if st.mpc.floor_margin_m is not None:
+            z_min = st.domain_lb_m[2] + st.mpc.floor_margin_m
+        return separation_guard(x[0:3], x[3:6], sp.vel_enu_m_s, mates,
+                                d_safe_m=st.mpc.d_col_m + g.margin_m, dt_s=st.dt_s,
+                                decel_m_s2=g.decel_m_s2, lag_s=g.lag_s,
+                                v_max_m_s=spec.v_max_m_s, z_min_m=z_min)
 
     def _setpoint(self, cmd: MpcCommand, x: FloatArray) -> VelocitySetpoint:
         v = np.asarray(cmd.velocity, dtype=float)

@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from agents.control.dynamics import DoubleIntegrator
 from agents.control.problem import SubsystemProblem
@@ -48,6 +49,9 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 PLANE_TERM = "neighbour_planes"
+
+HARD_CONTRACTS = True
+"""Whether the ``d_col / 2`` part of a plane contract is a hard row."""
 
 
 def _di(v: VehicleView, dim: int) -> bool:
@@ -141,7 +145,7 @@ def plane_contracts(team: Sequence[VehicleView], everyone: Sequence[VehicleView]
 def add_plane_contracts(prob: SubsystemProblem,
                         contracts: Sequence[tuple[int, FloatArray, float]], *,
                         d_col_m: float, margin_m: float, weight: float,
-                        samples: int = 4) -> None:
+                        samples: int = 4, hard: bool | None = None) -> None:
     """Rows ``g . p_i(t) >= s + (d_col + margin) / 2 + sag`` at ``samples``
     points of every step of vehicle ``i``'s continuous double-integrator
     motion.
@@ -155,6 +159,8 @@ def add_plane_contracts(prob: SubsystemProblem,
     """
     if not contracts:
         return
+    if hard is None:
+        hard = HARD_CONTRACTS
     m = prob.milp
     n, dt = prob.horizon, prob.dt_s
     tau = np.linspace(0.0, dt, samples + 1)[1:]
@@ -167,10 +173,15 @@ def add_plane_contracts(prob: SubsystemProblem,
         need = s + 0.5 * d_col_m + sag
         e2 = m.add_vars((n, samples), lb=0.0, ub=0.5 * margin_m)
         prob.add_objective(PLANE_TERM, e2, weight)
+        e1 = None
+        if not hard:
+            e1 = m.add_vars((n, samples), lb=0.0)
+            prob.add_objective(PLANE_TERM, e1, weight)
         for k in range(n):
             for j, t in enumerate(tau):
-                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], [e2[k, j]]])
-                cof = np.concatenate([g, t * g, 0.5 * t * t * g, [1.0]])
+                extra = [e2[k, j]] if e1 is None else [e2[k, j], e1[k, j]]
+                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], extra])
+                cof = np.concatenate([g, t * g, 0.5 * t * t * g, np.ones(len(extra))])
                 m.add_row(idx, cof, lb=need + 0.5 * margin_m)
 
 
@@ -202,3 +213,133 @@ def add_floor(prob: SubsystemProblem, z_min_m: float) -> None:
             x[3:] = np.clip(x[3:], -vmax, vmax)
             lb[k] = min(z_min_m, float(x[2]))
         m.set_bounds(cols, lb=np.maximum(lb_old, lb))
+
+
+# ------------------------------------------------- last-line velocity filter
+@dataclass(frozen=True)
+class GuardNeighbour:
+    """A known vehicle as the velocity guard sees it.
+
+    Attributes:
+        vehicle_id: id.
+        position_m: its position estimated at the guard's time [m].
+        share: the part of the gap this vehicle's guard keeps: 0.5 for a
+            teammate that runs the same guard (each keeps its half), 1.0 for one
+            that cannot be expected to yield (a fixed-wing).
+        uncertainty_m: how far its true position may be from ``position_m``
+            (stale state) [m]; taken off the gap.
+    """
+
+    vehicle_id: str
+    position_m: FloatArray
+    share: float = 0.5
+    uncertainty_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class GuardResult:
+    """Outcome of :func:`separation_guard`.
+
+    Attributes:
+        velocity: the set-point to send [m/s].
+        changed: whether the guard changed the commanded set-point.
+        binding: ids of the neighbours whose constraint is active, nearest first.
+        nearest_m: distance of the nearest neighbour considered [m] (inf: none).
+        violation_m_s: approach speed above the allowed one that remains after
+            the projection (0 when every constraint could be kept).
+    """
+
+    velocity: FloatArray
+    changed: bool
+    binding: tuple[str, ...]
+    nearest_m: float
+    violation_m_s: float
+
+
+def approach_allowance(gap_m: float, s0_m_s: float, *, dt_s: float, decel_m_s2: float,
+                       lag_s: float = 0.0) -> float:
+    """Largest speed [m/s] at which the own vehicle may be commanded towards a
+    neighbour and still stop within its share ``gap_m`` of the free gap.
+
+    The command is held for one step: the approach speed moves from ``s0`` to
+    the commanded ``s`` (travel ``(s0 + s) dt / 2``), then the vehicle brakes:
+    ``s^2 / (2 decel)`` plus ``lag_s * s`` for a velocity loop with that time
+    constant. Negative when it must back off (``gap_m`` < 0 or ``s0`` too high
+    to stop in time).
+    """
+    rest = gap_m - 0.5 * s0_m_s * dt_s
+    if rest > 0.0:
+        a = decel_m_s2
+        b = 0.5 * dt_s + lag_s
+        return a * (-b + math.sqrt(b * b + 2.0 * rest / a))
+    return 2.0 * gap_m / dt_s - s0_m_s
+
+
+def separation_guard(position_m: ArrayLike, velocity_m_s: ArrayLike, command_m_s: ArrayLike,
+                     neighbours: Sequence[GuardNeighbour], *, d_safe_m: float, dt_s: float,
+                     decel_m_s2: float, v_max_m_s: ArrayLike, lag_s: float = 0.0,
+                     z_min_m: float | None = None, iterations: int = 60) -> GuardResult:
+    """Last-line check of a velocity set-point against every known neighbour.
+
+    For each neighbour at distance ``d`` along the unit vector ``n`` (from it
+    to the own vehicle), the own approach speed ``-n . v`` of the command is
+    limited to :func:`approach_allowance` of the own share of the free gap,
+    ``share * (d - d_safe - uncertainty)``: if both vehicles of a pair keep
+    their half, neither crosses the middle of the gap, whatever the other
+    planned -- a reciprocal rule, so that two vehicles neither both go nor
+    need to agree on who yields. The command is replaced by its closest
+    point (Euclidean) in the intersection of these half-spaces and of the speed
+    box (Dykstra's alternating projections): the component towards a
+    neighbour is cut, the tangential one kept (the vehicle brakes or
+    deflects). With ``z_min_m`` the projection does not push the vehicle
+    below that altitude faster than the command itself did.
+    """
+    p = np.asarray(position_m, dtype=float).reshape(3)
+    v0 = np.asarray(velocity_m_s, dtype=float).reshape(3)
+    cmd = np.asarray(command_m_s, dtype=float).reshape(3)
+    vmax = np.broadcast_to(np.asarray(v_max_m_s, dtype=float), (3,))
+    # reach beyond which no command can matter within one step plus braking
+    vm = float(np.linalg.norm(vmax))
+    reach = d_safe_m + 2.0 * (vm * (dt_s + lag_s) + vm * vm / (2.0 * decel_m_s2))
+    rows: list[tuple[FloatArray, float, str, float]] = []  # n . v >= b
+    nearest = math.inf
+    for nb in neighbours:
+        r = p - np.asarray(nb.position_m, dtype=float).reshape(3)
+        d = float(np.linalg.norm(r))
+        nearest = min(nearest, d)
+        if d > reach + nb.uncertainty_m:
+            continue
+        n = r / d if d > 1e-9 else np.array([0.0, 0.0, 1.0])
+        gap = nb.share * (d - d_safe_m - nb.uncertainty_m)
+        allow = approach_allowance(gap, -float(n @ v0), dt_s=dt_s, decel_m_s2=decel_m_s2,
+                                   lag_s=lag_s)
+        rows.append((n, -allow, nb.vehicle_id, d))
+    if z_min_m is not None and math.isfinite(z_min_m):
+        rows.append((np.array([0.0, 0.0, 1.0]),
+                     min(float(cmd[2]), (z_min_m - float(p[2])) / dt_s), "", math.inf))
+
+    def ok(v: FloatArray) -> bool:
+        return all(float(n @ v) >= b - 1e-9 for n, b, _, _ in rows)
+
+    if not rows or ok(cmd):
+        return GuardResult(cmd.copy(), False, (), nearest, 0.0)
+    # Dykstra: the closest point of the intersection of the half-spaces and the box
+    sets = len(rows) + 1
+    v = cmd.copy()
+    incr = [np.zeros(3) for _ in range(sets)]
+    for _ in range(iterations):
+        for i in range(sets):
+            y = v + incr[i]
+            if i < len(rows):
+                n, b, _, _ = rows[i]
+                viol = b - float(n @ y)
+                z = y + n * viol if viol > 0.0 else y
+            else:
+                z = np.clip(y, -vmax, vmax)
+            incr[i] = y - z
+            v = z
+    v = np.clip(v, -vmax, vmax)
+    worst = max((b - float(n @ v) for n, b, _, _ in rows), default=0.0)
+    binding = tuple(vid for n, b, vid, _ in sorted(rows, key=lambda r: r[3])
+                    if vid and float(n @ v) <= b + 1e-3)
+    return GuardResult(v, True, binding, nearest, max(worst, 0.0))

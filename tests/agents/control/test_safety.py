@@ -19,11 +19,14 @@ from agents.control.mpc import (
 )
 from agents.control.problem import SubsystemProblem
 from agents.control.safety import (
+    GuardNeighbour,
     add_floor,
     add_plane_contracts,
+    approach_allowance,
     engaged,
     near_teammates,
     plane_contracts,
+    separation_guard,
 )
 
 DOMAIN: dict[str, Any] = {"domain_lb_m": (-500.0, -500.0, 0.0),
@@ -207,3 +210,77 @@ def test_settings_reject_bad_safety_options() -> None:
         MpcSettings(floor_margin_m=-1.0)
     with pytest.raises(ValueError, match="neighbour"):
         MpcSettings(neighbour_engage_s=-1.0)
+
+
+# ------------------------------------------------- last-line velocity guard
+GUARD: dict[str, Any] = {"d_safe_m": 2.5, "dt_s": 1.0, "decel_m_s2": 2.5, "lag_s": 0.5,
+                         "v_max_m_s": 8.0}
+
+
+def _guard_pair_min_distance(pa: np.ndarray, va: np.ndarray, ca: np.ndarray,
+                             pb: np.ndarray, vb: np.ndarray, cb: np.ndarray, *,
+                             steps: int, guard: bool) -> float:
+    """Two point masses with the plant's first-order velocity lag (0.5 s, 3 m/s^2
+    per axis), each commanding a constant velocity through the guard (states
+    one step stale, as in lockstep); closest approach over the run."""
+    from agents.sim.plants import PlantCommand, PlantState, PointMassOptions, PointMassPlant
+
+    opts = PointMassOptions(noise_m_s2=0.0)
+    rng = np.random.default_rng(0)
+    plants = [PointMassPlant(PlantState(0.0, tuple(p), tuple(v), 0.0, 0.0), options=opts,
+                             rng=rng) for p, v in ((pa, va), (pb, vb))]
+    stale = [(np.asarray(pa, float), np.asarray(va, float)),
+             (np.asarray(pb, float), np.asarray(vb, float))]
+    worst = np.inf
+    for _ in range(steps):
+        now = [(np.asarray(pl.state.pos), np.asarray(pl.state.vel)) for pl in plants]
+        cmds = []
+        for i, c in enumerate((ca, cb)):
+            p, v = now[i]
+            op, ov = stale[1 - i]
+            if guard:
+                nb = GuardNeighbour("b" if i == 0 else "a", op + ov, 0.5, 0.75)
+                c = separation_guard(p, v, c, [nb], **GUARD).velocity
+            cmds.append(c)
+        before = [pl.state.pos for pl in plants]
+        for pl, c in zip(plants, cmds, strict=True):
+            pl.step(PlantCommand(vel_enu_m_s=tuple(float(x) for x in c)), 1.0)
+        after = [pl.state.pos for pl in plants]
+        for s in np.linspace(0.0, 1.0, 21):
+            d = (1 - s) * (np.subtract(before[0], before[1])) + s * np.subtract(after[0], after[1])
+            worst = min(worst, float(np.linalg.norm(d)))
+        stale = now
+    return worst
+
+
+def test_guard_brakes_a_set_point_that_would_breach_d_col_and_keeps_the_tangential_part() -> None:
+    p, v = np.array([0.0, 0.0, 10.0]), np.array([4.0, 0.0, 0.0])
+    nb = GuardNeighbour("b", np.array([6.0, 0.0, 10.0]), 0.5)
+    cmd = np.array([6.0, 3.0, 0.0])  # towards b and sideways
+    out = separation_guard(p, v, cmd, [nb], **GUARD)
+    assert out.changed and out.binding == ("b",)
+    allow = approach_allowance(0.5 * (6.0 - 2.5), 4.0, dt_s=1.0, decel_m_s2=2.5, lag_s=0.5)
+    assert out.velocity[0] <= allow + 1e-6 and out.velocity[0] < 0.5  # it must back off
+    assert out.velocity[1] == pytest.approx(3.0, abs=1e-6)  # the deflection is kept
+    # a command away from the neighbour, or far from everyone, passes unchanged
+    away = separation_guard(p, v, np.array([-2.0, 0.0, 0.0]), [nb], **GUARD)
+    assert not away.changed
+    far = GuardNeighbour("c", np.array([300.0, 0.0, 10.0]), 0.5)
+    assert not separation_guard(p, v, cmd, [far], **GUARD).changed
+
+
+def test_guard_does_not_push_below_the_floor() -> None:
+    # the neighbour above: backing off means descending, but not under z_min
+    p, v = np.array([0.0, 0.0, 3.0]), np.zeros(3)
+    nb = GuardNeighbour("b", np.array([0.0, 0.0, 5.0]), 0.5)
+    out = separation_guard(p, v, np.array([1.0, 0.0, 0.0]), [nb], z_min_m=2.0, **GUARD)
+    assert out.changed and out.velocity[2] >= (2.0 - 3.0) / 1.0 - 1e-6
+
+
+def test_guard_keeps_d_col_between_two_vehicles_that_fly_at_each_other() -> None:
+    # head-on at 8 m/s each, 30 m apart, 0.3 m offset; the commands ignore each
+    # other. Without the guard they meet; with it each keeps its half of the gap
+    args = (np.array([0.0, 0.0, 10.0]), np.array([6.0, 0.0, 0.0]), np.array([8.0, 0.0, 0.0]),
+            np.array([30.0, 0.3, 10.0]), np.array([-6.0, 0.0, 0.0]), np.array([-8.0, 0.0, 0.0]))
+    assert _guard_pair_min_distance(*args, steps=8, guard=False) < 1.0
+    assert _guard_pair_min_distance(*args, steps=8, guard=True) >= 2.0
