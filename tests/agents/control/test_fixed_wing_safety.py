@@ -1,7 +1,9 @@
-"""Fixed-wing safety envelope, encounter separation and safe manoeuvre (closed loop, MPC alone).
+"""Fixed-wing safety envelope, encounter separation, safe manoeuvre and the lead
+on the rate commands (closed loop, MPC alone).
 
-The closed loops fly the smooth model (2.27) (:func:`step_nonlinear`, 10
-substeps per control step) on the MPC's commands; no plant lags.
+Most closed loops fly the smooth model (2.27) (:func:`step_nonlinear`, 10
+substeps per control step) on the MPC's commands, without plant lags; the
+lead's tests fly the simulator's lagged plant (``FixedWingPlant``).
 """
 
 from __future__ import annotations
@@ -17,12 +19,16 @@ from agents.control.fixed_wing import (
     FixedWingSafety,
     add_encounter_separation,
     joint_maneuver,
+    lag_response,
+    lead_command,
+    lead_compensated_setpoint,
     step_nonlinear,
     turn_lookahead_s,
 )
 from agents.control.milp import Milp
 from agents.control.mpc import MpcController, MpcSettings, VehicleView
 from agents.control.problem import SubsystemProblem
+from agents.sim.plants import FixedWingOptions, FixedWingPlant, PlantCommand, PlantState
 from agents.vehicles.models import FixedWingSpec
 
 SPEC = FixedWingSpec()
@@ -173,3 +179,124 @@ def test_envelope_keeps_the_model_feasible_from_an_unsafe_state() -> None:
     assert res.ok and res.x is not None
     # the cheapest plan pulls up as hard as allowed: -2 + 10 * 0.16 m/s
     assert res.x[vv.extra["rates"][-1, 0]] == pytest.approx(-0.4, abs=1e-6)
+
+
+# ------------------------------------------------- lead on the rate commands
+R_OM = SPEC.uomega_max_rad_s2
+W_MAX = SPEC.omega_max_rad_s
+
+
+def _plant(x0: np.ndarray, wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+           ) -> FixedWingPlant:
+    """The simulator's fixed-wing (2.27 with tau_vz 1 s, tau_omega 1.5 s lags)."""
+    st = PlantState(0.0, (float(x0[0]), float(x0[1]), float(x0[2])),
+                    (SPEC.speed_m_s * math.cos(x0[3]), SPEC.speed_m_s * math.sin(x0[3]),
+                     float(x0[4])), float(x0[3]), float(x0[5]))
+    return FixedWingPlant(st, options=FixedWingOptions(wind_m_s=wind),
+                          rng=np.random.default_rng(0))
+
+
+def _plant_state(p: FixedWingPlant, wind_z: float = 0.0) -> np.ndarray:
+    s = p.state
+    return np.array([*s.pos_enu_m, s.heading_rad, s.vel_enu_m_s[2] - wind_z, s.yaw_rate_rad_s])
+
+
+@pytest.mark.parametrize("y0, cmd", [(0.0, 0.002), (0.0, 0.02), (0.05, 0.2), (0.1, -0.3),
+                                     (0.02, 0.0215)])
+def test_lag_response_matches_the_simulated_autopilot(y0: float, cmd: float) -> None:
+    # exponential, rate-limited then exponential, rate-limited all step
+    p = _plant(np.array([0.0, 0.0, 50.0, 0.0, 0.0, y0]))
+    p.step(PlantCommand(yaw_rate_rad_s=cmd), 1.0)
+    model = lag_response(y0, max(-W_MAX, min(W_MAX, cmd)), dt_s=1.0, tau_s=1.5,
+                         rate_max=R_OM)
+    assert p.state.yaw_rate_rad_s == pytest.approx(model, abs=1e-5)
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.5, 1.5, 4.0])
+def test_lead_command_inverts_the_lag(tau: float) -> None:
+    for y0 in (-0.1, 0.0, 0.07):
+        for frac in (-1.0, -0.6, -0.1, 0.05, 0.3, 0.8, 1.0):
+            target = y0 + frac * R_OM * 1.0
+            c = lead_command(y0, target, dt_s=1.0, tau_s=tau, rate_max=R_OM, value_max=1.0)
+            got = lag_response(y0, c, dt_s=1.0, tau_s=tau, rate_max=R_OM)
+            assert got == pytest.approx(target, abs=1e-9)
+            # it leads: a lag needs a command beyond the target (same side)
+            if tau > 0:
+                assert (c - target) * frac > 0
+    # no change asked: the target itself; tau 0: the target itself
+    assert lead_command(0.05, 0.05, dt_s=1.0, tau_s=1.5, rate_max=R_OM, value_max=1.0) == 0.05
+    assert lead_command(0.0, 0.004, dt_s=1.0, tau_s=0.0, rate_max=R_OM, value_max=1.0) == 0.004
+
+
+def test_lead_command_limits() -> None:
+    # clipped to the autopilot's rate limit, target clipped first
+    c = lead_command(0.15, 0.2, dt_s=1.0, tau_s=1.5, rate_max=R_OM, value_max=W_MAX)
+    assert c == W_MAX
+    # a change beyond one step's acceleration: the least command that saturates
+    c = lead_command(0.0, 0.05, dt_s=1.0, tau_s=1.5, rate_max=R_OM, value_max=W_MAX)
+    assert c == pytest.approx(R_OM * 2.5)
+    assert lag_response(0.0, c, dt_s=1.0, tau_s=1.5, rate_max=R_OM) == pytest.approx(R_OM)
+    with pytest.raises(ValueError):
+        lead_command(0.0, 0.1, dt_s=0.0, tau_s=1.5, rate_max=R_OM, value_max=W_MAX)
+    # vector form: lags from the envelope, limits from the spec; bad measured rates
+    out = lead_compensated_setpoint(SPEC, [np.nan, 0.0], [1.0, 1.0], 1.0)
+    assert out.tolist() == [1.0, W_MAX]
+    with pytest.raises(ValueError):
+        lead_compensated_setpoint(SPEC, [0.0, 0.0], [np.nan, 0.0], 1.0)
+
+
+def test_lead_realizes_the_planned_rates_in_the_lagged_plant() -> None:
+    # one step of the simulator's plant from a range of states and planned changes:
+    # commanded as planned, the lags realize ~49 % (turn) / ~63 % (climb) of the
+    # change; with the lead all of it (up to the rate limit's clip at omega_max)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        vz0 = float(rng.uniform(-1.8, 1.8))
+        om0 = float(rng.uniform(-0.8, 0.8) * W_MAX)
+        dv = rng.uniform(-1.0, 1.0, 2) * np.array([SPEC.uz_max_m_s2, R_OM])
+        nxt = np.array([vz0, om0]) + dv
+        x0 = np.array([0.0, 0.0, 50.0, 0.3, vz0, om0])
+        lead = lead_compensated_setpoint(SPEC, [vz0, om0], nxt, 1.0)
+        for cmd, want_share in ((nxt, None), (lead, 1.0)):
+            p = _plant(x0)
+            p.step(PlantCommand((0.0, 0.0, float(cmd[0])), float(cmd[1])), 1.0)
+            got = _plant_state(p)[4:6] - np.array([vz0, om0])
+            share = got / dv
+            if want_share is None:
+                assert share[0] == pytest.approx(1 - math.exp(-1.0), abs=0.02)
+                assert share[1] == pytest.approx(1 - math.exp(-1 / 1.5), abs=0.02)
+            else:
+                assert share == pytest.approx([1.0, 1.0], abs=2e-3)
+
+
+def test_lead_keeps_the_lagged_plant_inside_the_domain_in_a_tailwind() -> None:
+    # fig314's fixed-wing: heading east at the +x edge 550 m ahead, 2 m/s tailwind
+    # the MPC does not model, waypoint far outside; the plant is the simulator's
+    # (lags 1 s / 1.5 s). With the lead the plant turns as planned and stays in.
+    wind = (2.0, 0.0, 0.0)
+    x0 = np.array([-50.0, -50.0, 20.0, 0.0, 0.0, 0.0])
+    goal = np.array([2000.0, -50.0, 20.0])
+    ctrl = MpcController(MpcSettings(dt_s=1.0, horizon=10, d_col_m=2.0, time_limit_s=1.0,
+                                     domain_lb_m=(-500.0, -500.0, 0.0),
+                                     domain_ub_m=(500.0, 500.0, 50.0)))
+    model = FixedWing()
+    p = _plant(x0, wind)
+    traj = [x0[:3].copy()]
+    shares = []
+    status = []
+    for _ in range(60):
+        x = _plant_state(p)
+        cmd = ctrl.step(VehicleView("fw0", model, x.copy(), goal))
+        status.append(cmd.status)
+        rates = np.asarray(cmd.velocity, float)
+        vz, om = lead_compensated_setpoint(SPEC, x[4:6], rates, 1.0, safety=model.safety)
+        p.step(PlantCommand((0.0, 0.0, float(vz)), float(om)), 1.0)
+        y = _plant_state(p)
+        if abs(rates[1] - x[5]) > 0.2 * R_OM and abs(rates[1]) < 0.95 * W_MAX:
+            shares.append((y[5] - x[5]) / (rates[1] - x[5]))
+        traj.append(y[:3].copy())
+    tr = np.array(traj)
+    assert "fallback" not in status
+    assert len(shares) >= 10 and min(shares) > 0.97  # the planned turn acceleration
+    assert tr[:, 0].max() <= 500.0 and np.abs(tr[:, 1]).max() <= 500.0
+    assert tr[:, 2].min() >= 0.0
