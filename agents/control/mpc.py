@@ -32,6 +32,7 @@ model building, heuristic and HiGHS.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import math
@@ -136,6 +137,10 @@ class MpcSettings:
         min_solve_s: HiGHS gets at least this long even if building was slow [s].
         min_improve_s: with a heuristic start and less than this left of the
             budget, HiGHS is skipped and the start applied [s].
+        min_search_s: without a MIP start, HiGHS runs only when at least this
+            much of the budget is left [s] (on Table 4.1 its first incumbent
+            comes after 110-210 ms, and stopped on a CPU clock its first limit
+            check after 60-90 ms); else the previous plan or the fallback.
         reserve_s: part of the budget kept back for handing the model to HiGHS,
             its overshoot of the time limit and reading the solution [s]; the
             controller adds the 90th percentile of HiGHS' recent overruns.
@@ -209,6 +214,7 @@ class MpcSettings:
     mip_rel_gap: float = 1e-3
     min_solve_s: float = 0.005
     min_improve_s: float = 0.015
+    min_search_s: float = 0.05
     reserve_s: float = 0.012
     lp_time_limit_s: float = 0.05
     threads: int = 1
@@ -781,7 +787,15 @@ class MpcController:
         lower_factor(2, settings.n_d)
         self._prev: _Previous | None = None
         self._log = _RateLimitedLog()
-        self._overrun: deque[float] = deque(maxlen=20)  # HiGHS wall time past its limit [s]
+        # HiGHS time past its limit [s], with and without a MIP start
+        self._overrun: dict[str, deque[float]] = {"start": deque(maxlen=20),
+                                                  "nostart": deque(maxlen=20)}
+        self._alt_cost: deque[float] = deque(maxlen=20)  # fallback command cost [s]
+        self._repair_cost: deque[float] = deque(maxlen=20)  # start repair LP cost [s]
+        self._probed = False  # this step's contract feasibility LP ran
+        self._infeasible_hint = False  # this step's MILP shown infeasible by an LP
+        # the neighbour-plane contracts of the model being built (for the heuristic)
+        self._contracts: list[tuple[int, FloatArray, float]] = []
 
     def reset(self) -> None:
         """Forget the previous plan."""
@@ -810,6 +824,8 @@ class MpcController:
         """
         st = self.settings
         t0 = self._clock()
+        w0 = time.perf_counter()
+        self._infeasible_hint = self._probed = False
         team = select_subsystem(own, teammates, comm_range_m=st.comm_range_m,
                                 max_subsystem=st.max_subsystem)
         ids = tuple(v.vehicle_id for v in team)
@@ -840,92 +856,164 @@ class MpcController:
                 start = self._maneuver_start(prob, team, cpv, sep)
                 start_visits = {}
             if (start is not None and st.safety_filter
-                    and robustness_slack_m(prob, start) > st.robust_slack_tol_m):
+                    and robustness_slack_m(prob, start) > st.robust_slack_tol_m
+                    and self._clock() - t0 + st.reserve_s + _p90(self._alt_cost)
+                    + _p90(self._repair_cost, 0.3 * st.time_limit_s) <= st.time_limit_s):
+                # (without the time for the repair LP and the fallback after it,
+                # the start is rejected below and the fallback applied)
+                c0 = self._clock()
                 start = self._repair_start(prob, start, t0)
+                self._repair_cost.append(self._clock() - c0)
         except Exception as exc:  # noqa: BLE001
             self._log.warn("heuristic", "MPC heuristic failed for %s: %s", own.vehicle_id, exc)
             start = None
-        # the reserve adapts to how far HiGHS recently overran its limit (model
-        # hand-over, presolve, a loaded CPU), so that the step keeps its budget
-        over = sorted(self._overrun)
-        extra = over[int(0.9 * (len(over) - 1))] if over else 0.0
-        remaining = st.time_limit_s - st.reserve_s - max(extra, 0.0) - (self._clock() - t0)
+        # -- deadline-driven from here: whatever is applied if HiGHS gives
+        # nothing usable is computed *before* HiGHS, which gets only what is
+        # left of the budget (less its measured overrun) -- so the step ends
+        # within the budget whichever path it takes
+        deadline = t0 + st.time_limit_s
+        start_issue = None if start is None else self._plan_issue(prob, start, own, team, known)
+        if start is not None and start_issue is not None:
+            self._log.warn("start_rejected", "MPC for %s: heuristic start rejected (%s)",
+                           own.vehicle_id, start_issue)
+        alt: MpcCommand | None = None
+        if start is None:
+            # the previous plan's next move, else the separating planes
+            alt = self._shifted_plan(own, ids, "", t0, t_build, prob, team=[own, *known])
+        if alt is None and (start is None or start_issue is not None):
+            alt = self._timed_fallback(own, ids, t0, t_build, prob, team, teammates)
+        kind = "start" if start is not None else "nostart"
         t_solve = self._clock()
-        if start is not None and remaining < st.min_improve_s:
+        remaining = deadline - st.reserve_s - max(_p90(self._overrun[kind]), 0.0) - t_solve
+        if self._infeasible_hint:
+            # the trajectory LP without visits cannot keep the hard rows the
+            # MILP shares with it (neighbour-plane contracts): HiGHS could only
+            # prove the MILP infeasible
+            res = MilpResult("infeasible", None, math.nan, math.inf, 0.0, 0,
+                             "plane contracts cannot be kept (trajectory LP infeasible)")
+        elif start is not None and remaining < st.min_improve_s:
             # too little time left for HiGHS to improve the start (handing over
             # the model and presolve alone take ~5-10 ms): apply the start
             res = MilpResult("feasible", start, float(prob.milp.objective_value(start)),
                              math.inf, 0.0, 0, "no time left to improve the heuristic start")
+        elif start is None and remaining < max(st.min_solve_s, st.min_search_s):
+            # no MIP start and no time: HiGHS' first incumbent (and, stopped on a
+            # CPU clock, its first limit check) comes after ~90 ms on Table 4.1
+            res = MilpResult("no_solution", None, math.nan, math.inf, 0.0, 0,
+                             "no MIP start and no time left for HiGHS")
         else:
-            limit = max(remaining, st.min_solve_s)
+            limit = max(remaining, 0.0)
             stop = None
             wall_limit = limit
             if self._solver_on_clock:
                 # HiGHS' own limit is wall-clock: stop it on the budget clock
                 # instead, with the wall limit only as a guard
-                deadline = t_solve + limit
+                hard_stop = t_solve + limit
                 clock = self._clock
 
                 def stop() -> bool:
-                    return clock() >= deadline
+                    return clock() >= hard_stop
 
-                wall_limit = limit * _WALL_GUARD
+                # HiGHS checks its own (wall) limit more often than it calls
+                # the interrupt (the first call comes after presolve and the
+                # root LP, ~60-90 ms on the 4-vehicle subsystem): the limit
+                # scaled by this step's wall / budget-clock ratio stops it
+                # near the budget on a loaded machine too
+                ratio = (time.perf_counter() - w0) / max(t_solve - t0, 1e-6)
+                wall_limit = limit * min(max(1.25 * ratio, 1.0), _WALL_GUARD)
             res = prob.solve(time_limit_s=wall_limit, mip_rel_gap=st.mip_rel_gap,
                              mip_start=start, threads=st.threads,
                              work_limit_checks=st.mip_work_checks, interrupt=stop)
             if res.status != "optimal":
-                self._overrun.append(self._clock() - t_solve - limit)
+                self._overrun[kind].append(self._clock() - t_solve - limit)
         t_end = self._clock()
         x: FloatArray | None = res.x if res.ok else None
         source: Literal["mip", "heuristic", "previous", "safe"] = "mip"
         reason: str = "" if res.status == "optimal" else res.status
-        if x is None and start is not None:
+        why = f"{res.status}: {res.message}"
+        rejected = False  # a plan was there but the safety filter rejected it
+        if (x is not None and start is not None and res.status != "optimal"
+                and abs(res.objective - prob.milp.objective_value(start))
+                <= 1e-7 * max(1.0, abs(res.objective))):
+            x, source = start, "heuristic"
+        if x is not None:
+            issue = start_issue if source == "heuristic" else self._plan_issue(
+                prob, x, own, team, known)
+            if issue is not None:
+                why, rejected = issue, True
+                if source == "mip" and start is not None and start_issue is None:
+                    # HiGHS' plan is rejected, the start it improved is not
+                    x, source = start, "heuristic"
+                    reason = f"HiGHS plan rejected ({issue}); heuristic plan"
+                else:
+                    x = None
+        elif start is not None and start_issue is None:
             # HiGHS ended without an incumbent (e.g. rejected the start): the
             # LP-completed heuristic plan is itself feasible, use it.
             x, source, reason = start, "heuristic", f"solver {res.status}; heuristic plan"
-        elif (x is not None and start is not None and res.status != "optimal"
-              and abs(res.objective - prob.milp.objective_value(start))
-              <= 1e-7 * max(1.0, abs(res.objective))):
-            source = "heuristic"
+        elif start is not None:
+            why, rejected = start_issue or why, True
         if x is None:
-            shifted = self._shifted_plan(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                         prob, team=[own, *known])
-            if shifted is not None:
-                return shifted
-            self._log.warn(res.status, "MPC for %s: %s (%s); braking", own.vehicle_id,
-                           res.status, res.message)
-            return self._fallback(own, ids, f"{res.status}: {res.message}", t0, t_build,
-                                  res=res, prob=prob, team=team, everyone=teammates)
-        if st.safety_filter and st.collision != "off" and len(team) > 1:
-            # a plan that pays the first-step robustness slack is not safe
-            # against every teammate behaviour over the step, or leaves the pair
-            # on a collision course at the next instant (seen in the 4-vehicle
-            # patrol: such a heuristic start applied unimproved, 7 m apart and
-            # closing at ~15 m/s, then 0.5 m): the separating planes instead
+            if alt is None or (rejected and alt.source == "previous"):
+                # a rejected plan goes to the separating planes, not the old plan
+                alt = self._timed_fallback(own, ids, t0, t_build, prob, team, teammates)
+            return self._finish_alt(own, alt, why, t0,
+                                    key="filter" if rejected else res.status)
+        return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
+                             start_visits if source == "heuristic" else None)
+
+    def _plan_issue(self, prob: SubsystemProblem, x: FloatArray, own: VehicleView,
+                    team: Sequence[VehicleView], known: Sequence[VehicleView]) -> str | None:
+        """Why the safety filter rejects the plan ``x`` (``None``: it does not).
+
+        A plan that pays the first-step robustness slack is not safe against
+        every teammate behaviour over the step, or leaves the pair on a
+        collision course at the next instant (seen in the 4-vehicle patrol: a
+        heuristic start applied unimproved, 7 m apart and closing at ~15 m/s,
+        then 0.5 m). The first move must also be clear of everything the known
+        teammates can reach within the step, whatever their own plans (the
+        separating planes instead, which every vehicle in this situation
+        computes alike; a pair where one is clear is safe anyway).
+        """
+        st = self.settings
+        if not st.safety_filter or st.collision == "off":
+            return None
+        if len(team) > 1:
             paid = robustness_slack_m(prob, x)
             if paid > st.robust_slack_tol_m:
-                self._log.warn("robust", "MPC for %s: plan pays %.2f m first-step robustness "
-                               "slack; separating planes", own.vehicle_id, paid)
-                return self._fallback(own, ids, f"plan pays {paid:.2f} m robustness slack",
-                                      t0, t_build, res=res, prob=prob, team=team,
-                                      everyone=teammates)
-        if (st.safety_filter and st.collision != "off" and known
-                and isinstance(own.model, DoubleIntegrator)):
-            # the plan's first move must be clear of everything the teammates
-            # can reach within the step, whatever their own plans; otherwise
-            # the separating planes, which every vehicle in this situation
-            # computes alike (a pair where one is clear is safe anyway)
+                return f"plan pays {paid:.2f} m robustness slack"
+        if known and isinstance(own.model, DoubleIntegrator):
             u0 = x[prob.vehicles[0].ctrl[0]]
             clear = first_step_clearance(own.model, own.state, u0, known, dt_s=st.dt_s)
             if clear < st.d_col_m + st.collision_margin_m:
-                self._log.warn("filter", "MPC for %s: plan's first move only %.2f m clear of "
-                               "the teammates' reach; separating planes", own.vehicle_id,
-                               clear)
-                return self._fallback(own, ids, f"first move {clear:.2f} m clear", t0,
-                                      t_build, res=res, prob=prob, team=team,
-                                      everyone=teammates)
-        return self._command(own, team, prob, cpv, x, res, source, reason, t0, t_build, t_end,
-                             start_visits if source == "heuristic" else None)
+                return f"first move {clear:.2f} m clear"
+        return None
+
+    def _timed_fallback(self, own: VehicleView, ids: tuple[str, ...], t0: float,
+                        t_build: float, prob: SubsystemProblem, team: Sequence[VehicleView],
+                        everyone: Sequence[VehicleView]) -> MpcCommand:
+        """:meth:`_fallback` (reason left to the caller), its cost recorded for
+        the heuristic's deadline."""
+        c0 = self._clock()
+        cmd = self._fallback(own, ids, "", t0, t_build, prob=prob, team=team, everyone=everyone)
+        self._alt_cost.append(self._clock() - c0)
+        return cmd
+
+    def _finish_alt(self, own: VehicleView, alt: MpcCommand, why: str, t0: float, *,
+                    key: str) -> MpcCommand:
+        """The precomputed alternative command with the step's reason and times
+        (``key``: rate-limited warning kind)."""
+        t_end = self._clock()
+        if alt.source == "previous":
+            self._log.warn("shifted", "MPC for %s: %s; applying the previous plan",
+                           own.vehicle_id, why)
+        else:
+            self._prev = None
+            self._log.warn(key, "MPC for %s: %s%s", own.vehicle_id, why,
+                           alt.reason or "; braking")
+        return dataclasses.replace(alt, reason=f"{why}{alt.reason}",
+                                   solve_time_s=t_end - t0 - alt.build_time_s,
+                                   total_time_s=t_end - t0)
 
     # ----------------------------------------------------------------- build
     def _build(self, team: Sequence[VehicleView], checkpoints: Checkpoints | None,
@@ -957,6 +1045,7 @@ class MpcController:
                                           weight=st.robust_weight,
                                           coast_teammate=st.robust_coast_teammate)
             add_encounter_separation(prob, d_col_m=st.d_col_m, margin_m=st.collision_margin_m)
+        self._contracts = []
         if st.neighbour_planes and st.collision != "off":
             contracts = plane_contracts(
                 team, everyone, dt_s=st.dt_s, horizon=st.horizon, n_d=st.n_d,
@@ -964,6 +1053,7 @@ class MpcController:
                 engage_s=st.neighbour_engage_s, radius_m=st.neighbour_radius_m)
             add_plane_contracts(prob, contracts, d_col_m=st.d_col_m,
                                 margin_m=st.collision_margin_m, weight=st.neighbour_weight)
+            self._contracts = list(contracts)
         if st.floor_margin_m is not None and st.domain_lb_m is not None:
             add_floor(prob, float(st.domain_lb_m[-1]) + st.floor_margin_m)
         if st.effort_weight > 0:
@@ -1034,9 +1124,16 @@ class MpcController:
         x: FloatArray | None = None
         best_obj = math.inf
         used: tuple[tuple[tuple[int, int], ...], ...] = tuple(() for _ in range(n_v))
+        # without a start, stop early enough for the fallback command (its
+        # recent cost) within the budget
+        give_up = min(st.heuristic_share * st.time_limit_s,
+                      st.time_limit_s - st.reserve_s - _p90(self._alt_cost))
         for rank, plan_p in enumerate(ranked):
-            if x is not None and self._clock() - t0 >= st.heuristic_share * st.time_limit_s:
+            spent = self._clock() - t0
+            if x is not None and spent >= st.heuristic_share * st.time_limit_s:
                 break  # more candidates would eat HiGHS' share of the budget
+            if x is None and rank > 0 and spent >= give_up:
+                break  # keep the time for the fallback
             plan = VisitPlan(tuple(plan_p.visits[int(inv[v])] for v in range(n_v)),
                              plan_p.visited, plan_p.cost)
             p_end = penalty_rollout(p0, cpv.growth, plan.visited)[:, -1]
@@ -1047,6 +1144,12 @@ class MpcController:
             for visits in attempts:
                 xc, guess = self._separate_start(prob, team, cpv, sep, visits, p_end, cp_pos,
                                                  is_di)
+                if (xc is None and guess is None and rank == 0 and self._contracts
+                        and not self._probed
+                        and self._contracts_infeasible(prob, team, cp_pos, is_di)):
+                    # no trajectory keeps the plane contracts: the MILP is infeasible
+                    self._infeasible_hint = True
+                    return None, {}
                 if (xc is None and rank == 0
                         and self._clock() - t0 < 0.5 * st.time_limit_s):
                     g_paths = guess if guess is not None else [
@@ -1099,7 +1202,9 @@ class MpcController:
                               horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
                               domain=(st.domain_lb_m, st.domain_ub_m),
                               threads=st.threads, time_limit_s=self._lp_limit_s,
-                              full_vehicles=prob.vehicles)
+                              full_vehicles=prob.vehicles, full_milp=prob.milp,
+                              contracts=self._contracts, d_col_m=st.d_col_m,
+                              margin_m=st.collision_margin_m)
         if lp is None:
             return None, None
         for _ in range(3):
@@ -1149,6 +1254,29 @@ class MpcController:
         x = solve_fixed_lp(prob.milp, cols, vals_f, integer_cols=integ,
                            time_limit_s=self._lp_limit_s, threads=st.threads)
         return x, positions
+
+    def _contracts_infeasible(self, prob: SubsystemProblem, team: Sequence[VehicleView],
+                              cp_pos: FloatArray, is_di: NDArray[np.bool_]) -> bool:
+        """True when the trajectory LP without any visit -- every vehicle's
+        dynamics, the model's position bounds and the hard half of the
+        neighbour-plane contracts, all rows of the subsystem MILP -- is proved
+        infeasible: then so is the MILP, and HiGHS need not run."""
+        st = self.settings
+        self._probed = True
+        if not np.all(is_di):
+            return False
+        n_v = len(team)
+        lp = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
+                              [() for _ in range(n_v)], [-1] * n_v, cp_pos, radius_m=0.0,
+                              horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
+                              domain=(st.domain_lb_m, st.domain_ub_m),
+                              threads=st.threads, time_limit_s=self._lp_limit_s,
+                              full_vehicles=prob.vehicles, full_milp=prob.milp,
+                              contracts=self._contracts, d_col_m=st.d_col_m,
+                              margin_m=st.collision_margin_m)
+        if lp is None:
+            return False
+        return lp.infeasible()
 
     def _maneuver_start(self, prob: SubsystemProblem, team: Sequence[VehicleView],
                         cpv: CheckpointVars | None, sep: PairSeparation | None,
@@ -1413,8 +1541,6 @@ class MpcController:
                        for vid, seq in prev.visits.items()}
         plan = np.concatenate([prev.plan_m[k:], np.repeat(prev.plan_m[-1:], k, axis=0)])
         t_end = self._clock()
-        self._log.warn("shifted", "MPC for %s: %s; applying the previous plan",
-                       own.vehicle_id, why)
         return MpcCommand(
             vehicle_id=own.vehicle_id, status="feasible", reason=f"{why}; previous plan",
             source="previous", velocity=prev.velocities[k + 1].copy(),
@@ -1493,6 +1619,14 @@ class MpcController:
             binaries=prob.milp.num_integer if prob else 0)
 
 
+def _p90(samples: deque[float], prior: float = 0.0) -> float:
+    """90th percentile of recent durations [s] (``prior`` without samples)."""
+    if not samples:
+        return prior
+    s = sorted(samples)
+    return s[int(0.9 * (len(s) - 1))]
+
+
 def _known_mates(own: VehicleView, team: Sequence[VehicleView],
                  teammates: Sequence[VehicleView]) -> list[VehicleView]:
     """The subsystem's teammates and every other known teammate, once each."""
@@ -1543,6 +1677,10 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      full_vehicles: Sequence[VehicleVars] = (),
                      waypoints: Sequence[FloatArray | None] | None = None,
                      waypoint_weight: float = 2.0,
+                     full_milp: Milp | None = None,
+                     contracts: Sequence[tuple[int, FloatArray, float]] = (),
+                     d_col_m: float = 0.0, margin_m: float = 0.0,
+                     contract_weight: float = 1.0e3, samples: int = 4,
                      ) -> _TrajectoryLp | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
     columns per vehicle, coupled only by separation rows added later with
@@ -1554,11 +1692,20 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
     current leg, after the last visit to the follow-up checkpoint, plus
     ``waypoint_weight`` times the L1 distance to the vehicle's waypoint, if any
     (without visits and follow-up, the waypoint alone; neither: hover).
+
+    With ``full_milp`` (the subsystem MILP that ``full_vehicles`` index), the
+    positions get that model's column bounds too (domain box and floor), and
+    the neighbour-plane ``contracts`` of :func:`~agents.control.safety.plane_contracts`
+    the same rows as :func:`~agents.control.safety.add_plane_contracts` adds
+    there (``d_col / 2`` hard, the margin half soft at ``contract_weight`` per
+    metre): trajectories planned without them make the fixed-binary LP of the
+    full model infeasible for every candidate (measured: 7 % of the 4-vehicle
+    steps had no MIP start).
     """
     m = Milp()
     dlb, dub = domain
     g = None
-    out_vars = []
+    out_vars: list[VehicleVars] = []
     wps = list(waypoints) if waypoints is not None else [None] * len(models)
     for model, state, seq, fol, wp in zip(models, states, visits, follow, wps):
         vv = model.add_to(m, horizon=horizon, dt_s=dt_s, x0=state,
@@ -1566,6 +1713,10 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                           pos_ub=None if dub is None else np.asarray(dub))
         if vv.vel is None:
             return None
+        if full_milp is not None and len(out_vars) < len(full_vehicles):
+            flb, fub = full_milp.bounds(full_vehicles[len(out_vars)].pos[1:])
+            olb, oub = m.bounds(vv.pos[1:])
+            m.set_bounds(vv.pos[1:], lb=np.maximum(olb, flb), ub=np.minimum(oub, fub))
         if g is None:
             g = directions(vv.dim, n_d)
         tgt = np.empty((horizon + 1, vv.dim))
@@ -1584,6 +1735,21 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
             m.add_abs(vv.pos[1:].reshape(-1, 1), 1.0, const=-w.ravel(),
                       weight=float(waypoint_weight))
         out_vars.append(vv)
+    tau = np.linspace(0.0, dt_s, samples + 1)[1:]
+    for i, gc, sc in contracts:
+        if not 0 <= i < len(out_vars):
+            continue
+        model, vv = models[i], out_vars[i]
+        assert isinstance(model, DoubleIntegrator) and vv.vel is not None
+        sag = float(np.linalg.norm(model.spec.u_max)) * (dt_s / samples) ** 2 / 8.0
+        need = sc + 0.5 * d_col_m + sag + 0.5 * margin_m
+        e2 = m.add_vars((horizon, samples), lb=0.0, ub=0.5 * margin_m, cost=contract_weight)
+        for k in range(horizon):
+            for j, t in enumerate(tau):
+                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], [e2[k, j]]])
+                cof = np.concatenate([gc, t * gc, 0.5 * t * t * gc, [1.0]])
+                # a little above the requirement, so the fixed LP is feasible too
+                m.add_row(idx, cof, lb=need + 1e-6)
     try:
         return _TrajectoryLp(m, out_vars, full_vehicles, time_limit_s=time_limit_s,
                              threads=threads)
@@ -1630,6 +1796,15 @@ class _TrajectoryLp:
             self.h.addRow(float(rhs) + 1e-6, highspy.kHighsInf, int(cols.size),
                           cols.astype(np.int32), np.ascontiguousarray(cof[nz], dtype=float))
         return True
+
+    def infeasible(self) -> bool:
+        """Solve; True only if HiGHS proves the LP infeasible."""
+        try:
+            self.h.run()
+            return bool(self.h.getModelStatus() == highspy.HighsModelStatus.kInfeasible)
+        except Exception as exc:  # noqa: BLE001
+            logger.debug("trajectory LP failed: %s", exc)
+            return False
 
     def solve(self) -> list[dict[str, FloatArray]] | None:
         """Per vehicle ``{"pos", "vel", "ctrl"}``, or ``None`` unless optimal."""

@@ -331,3 +331,85 @@ def test_cpu_budget_clock_stops_highs_on_that_clock() -> None:
     nxt = ctrl.step(quadrotor("a", cmd.plan_m[1], cmd.velocity),
                     [quadrotor("b", (25, 25, 10))], CPS)
     assert nxt.status in ("optimal", "feasible")
+
+
+# ------------------------------------------------ deadline-driven step paths
+def test_no_start_and_no_time_for_highs_still_commands() -> None:
+    # no heuristic, and HiGHS would need more than is left of the budget
+    # (min_search_s): HiGHS is not run, the step brakes and says why
+    st = MpcSettings(horizon=10, time_limit_s=1.0, min_search_s=10.0, heuristic=False)
+    ctrl = MpcController(st)
+    own = quadrotor("a", (20, 20, 10), (2.0, 0.0, 0.0))
+    cmd = ctrl.step(own, [quadrotor("b", (25, 25, 10))], CPS)
+    assert cmd.status == "fallback" and cmd.source == "safe"
+    assert cmd.reason.startswith("no_solution: no MIP start and no time left for HiGHS")
+    assert cmd.control.shape == (3,) and np.all(np.isfinite(cmd.control))
+    assert cmd.mip_gap == np.inf
+
+
+def test_no_start_and_no_time_applies_the_previous_plan() -> None:
+    ctrl = MpcController(MpcSettings(**FAST))
+    first = ctrl.step(quadrotor("a", (20, 20, 10)), [], CPS)
+    assert first.status in ("optimal", "feasible")
+    # the same controller, now without heuristic and without time for HiGHS
+    ctrl.settings = MpcSettings(**{**FAST, "heuristic": False, "min_search_s": 10.0})
+    cmd = ctrl.step(quadrotor("a", first.plan_m[1], first.velocity), [], CPS)
+    assert cmd.source == "previous" and cmd.status == "feasible"
+    assert cmd.reason == "no_solution: no MIP start and no time left for HiGHS; previous plan"
+    np.testing.assert_allclose(cmd.plan_m[0], first.plan_m[1], atol=1e-6)
+
+
+def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes() -> None:
+    # head-on, 6 m apart closing at 16 m/s: the braking manoeuvres overlap, so
+    # no trajectory keeps the hard half of the neighbour-plane contract; the
+    # trajectory LP proves it (HiGHS agrees: the MILP is infeasible) and the
+    # step goes straight to the separating planes
+    from skyplume.reproduce.patrol import table41_checkpoints, table41_settings
+
+    st = table41_settings(2, time_limit_s=5.0, lp_time_limit_s=10.0)
+    a = quadrotor("a", (20, 20, 10), (8, 0, 0))
+    b = quadrotor("b", (26, 20, 10), (-8, 0, 0))
+    cps = table41_checkpoints()
+    ctrl = MpcController(st)
+    cmd = ctrl.step(a, [b], cps)
+    assert cmd.status == "fallback" and cmd.source == "safe"
+    assert cmd.reason.startswith("infeasible: plane contracts cannot be kept")
+    assert "separating planes" in cmd.reason
+    prob, _, _ = ctrl._build(select_subsystem(a, [b], comm_range_m=1e3, max_subsystem=3),
+                             cps, (), everyone=[b])
+    assert prob.solve(time_limit_s=60.0, mip_rel_gap=1e-3).status == "infeasible"
+    # apart and at rest the contracts are kept: a plan, no fallback
+    calm = MpcController(st).step(quadrotor("a", (20, 20, 10)), [quadrotor("b", (25, 25, 10))],
+                                  cps)
+    assert calm.status in ("optimal", "feasible") and calm.source in ("heuristic", "mip")
+
+
+def test_heuristic_trajectories_keep_the_plane_contracts() -> None:
+    # two vehicles closing (engaged: plane contracts), checkpoints on the far
+    # side of each other: the MIP start must exist and keep each contract's
+    # hard half, which the trajectory LP now carries
+    from agents.control.mpc import _trajectories_lp
+    from agents.control.safety import plane_contracts
+
+    a = quadrotor("a", (0, 0, 10), (3, 0, 0))
+    b = quadrotor("b", (14, 0, 10), (-3, 0, 0))
+    contracts = plane_contracts([a, b], [a, b], dt_s=1.0, horizon=6, n_d=8, d_col_m=2.0,
+                                margin_m=0.5, engage_s=3.0, radius_m=5.0)
+    assert contracts
+    cp = np.array([[30.0, 0.0, 10.0], [-16.0, 0.0, 10.0]])
+    lp = _trajectories_lp([a.model, b.model], [a.state, b.state], [(), ()], [0, 1], cp,
+                          radius_m=0.0, horizon=6, dt_s=1.0, n_d=8, domain=(None, None),
+                          threads=1, time_limit_s=10.0, contracts=contracts, d_col_m=2.0,
+                          margin_m=0.5)
+    assert lp is not None
+    trajs = lp.solve()
+    assert trajs is not None
+    for i, g, s in contracts:
+        assert np.all(trajs[i]["pos"][1:] @ g >= s + 1.0 - 1e-6)
+    free = _trajectories_lp([a.model, b.model], [a.state, b.state], [(), ()], [0, 1], cp,
+                            radius_m=0.0, horizon=6, dt_s=1.0, n_d=8, domain=(None, None),
+                            threads=1, time_limit_s=10.0)
+    assert free is not None
+    loose = free.solve()
+    assert loose is not None  # without the rows both head through each other
+    assert any(np.any(loose[i]["pos"][1:] @ g < s + 1.0 - 1e-6) for i, g, s in contracts)
