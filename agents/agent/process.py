@@ -311,6 +311,8 @@ class AgentProcess:
         self._have_cache: tuple[int, dict[str, int]] = (-1, {})
         self.relayed = 0
         """Measurements of a third origin merged from teammates' replies."""
+        self.relayed_states: Counter[str] = Counter()
+        """Teammate -> its States learned from team views before any direct one."""
         self._relay_queries = 0
         self._relay_first_s: float | None = None
         budget = (lambda: 0.0) if self.options.deterministic_budget else None
@@ -396,12 +398,18 @@ class AgentProcess:
             self._have_cache = (n, self.cascade.store.have())
         return dict(self._have_cache[1])
 
-    def _learn(self, msgs: Sequence[Any]) -> None:
-        """Keep the newest State / Waypoints of every teammate among ``msgs``."""
+    def _learn(self, msgs: Sequence[Any], *, relayed: bool = False) -> None:
+        """Keep the newest State / Waypoints of every teammate among ``msgs``.
+
+        ``relayed``: they come from a teammate's team view; a State newer than
+        any held is counted in :attr:`relayed_states` (learned by relay only).
+        """
         for m in msgs:
             if isinstance(m, (State, Waypoints)) and m.vehicle != self.vid \
                     and m.vehicle in self._team:
-                self.known.setdefault(m.vehicle, KnownTeammate()).offer(m)
+                newer = self.known.setdefault(m.vehicle, KnownTeammate()).offer(m)
+                if relayed and newer and isinstance(m, State):
+                    self.relayed_states[m.vehicle] += 1
 
     def _snapshot_view(self, tick: int, own_state: State | None) -> None:
         """The team view as of the end of ``tick`` (what a ``team`` query gets)."""
@@ -512,8 +520,8 @@ class AgentProcess:
             except (TimeoutError, ProtocolError) as exc:
                 self._publish_event(Event(tick.t_s, "history_failed", f"{vid}: {exc}"))
                 continue
-            self._learn(rep.states)
-            self._learn(rep.waypoints)
+            self._learn(rep.states, relayed=True)
+            self._learn(rep.waypoints, relayed=True)
             store = self.cascade.store
             fresh = {m.id: m for m in rep.measurements if m.id not in store}
             n = self.cascade.merge_history(rep.measurements)
@@ -606,9 +614,11 @@ class AgentProcess:
                 self._publish_event(Event(now, "done", "stopped by command"))
         if self.relayed or self._relay_queries:
             first = "" if self._relay_first_s is None else f", first at t={self._relay_first_s:g}"
+            states = ", ".join(f"{v} {n}" for v, n in sorted(self.relayed_states.items()))
             self._publish_event(Event(now, "relay", f"{self.relayed} measurements of other "
                                       f"origins relayed by teammates ({self._relay_queries} "
-                                      f"relay queries{first})"))
+                                      f"relay queries{first}); states known by relay only: "
+                                      f"{states or 'none'}"))
         report = self.report(now)
         self._pubs["report"].put(report)
         return report

@@ -105,3 +105,51 @@ def test_a_seeded_bridge_run_with_relaying_is_reproducible(
     assert again["trajectories"] == bridge_doc["trajectories"]
     assert again["measurements_per_vehicle"] == bridge_doc["measurements_per_vehicle"]
     assert relayed(again) == relayed(bridge_doc)
+
+
+def relay_only_states(doc: dict[str, Any]) -> dict[str, dict[str, int]]:
+    """Vehicle -> teammate -> States it learned from team views before hearing them."""
+    out: dict[str, dict[str, int]] = {}
+    for v, _t, kind, detail in doc["events"]:
+        if kind == "relay":
+            tail = detail.split("states known by relay only: ", 1)[1]
+            out[v] = {} if tail == "none" else {
+                w: int(n) for w, n in (item.split() for item in tail.split(", "))}
+    return out
+
+
+def test_relays_of_a_chain_know_the_far_sensor_through_each_other(tmp_path: Path) -> None:
+    # a - r0 - r1 - b with a 120 m radio: r0 does not hear b, r1 does not hear a (200 m)
+    # for the first ~15 s; they know them through each other's team view
+    sc = parse_scenario({
+        "name": "chain-e2e", "domain": {"x": [-300, 300], "y": [-300, 300], "z": [0, 50]},
+        "duration": 16, "seed": 3,
+        "puff_truth": {"Q": 1000, "Kx": 12, "x0": 2, "y0": 5, "z0": 0, "t0": -100},
+        "initial_estimate": {"Q": 700, "Kx": 20, "x0": 40, "y0": 25, "z0": 1e-12, "t0": -70},
+        "vehicles": [{"id": "a", "kind": "quadrotor", "start": [-150, 0, 10]},
+                     {"id": "b", "kind": "quadrotor", "start": [150, 0, 10]},
+                     {"id": "r0", "kind": "quadrotor", "start": [-50, 0, 10],
+                      "role": "bridge", "connect": ["a", "r1"]},
+                     {"id": "r1", "kind": "quadrotor", "start": [50, 0, 10],
+                      "role": "bridge", "connect": ["r0", "b"]}],
+        "objectives": {"waypoints": True, "checkpoints": False},
+        "mpc": {"horizon": 6, "time_limit": 0.2}, "comm": {"range": 120},
+        "plant": "point_mass"})
+    doc = run_simulation(sc, SimulateOptions(timeout_s=300, log_dir=tmp_path / "logs"))
+    tr = doc["trajectories"]
+
+    def dist(u: str, w: str, k: int) -> float:
+        return float(sum((x - y) ** 2 for x, y in zip(tr[u][k][1:4], tr[w][k][1:4])) ** 0.5)
+
+    apart = {(u, w): sum(1 for k in range(len(tr[u])) if dist(u, w, k) > 120.0)
+             for u, w in (("r0", "b"), ("r1", "a"))}
+    assert min(apart.values()) >= 8, apart
+    assert doc["linked_fraction"] == 1.0
+    known = relay_only_states(doc)
+    # one State per step while out of range (the first step or two: the start position)
+    for (u, w), n in apart.items():
+        assert known[u].get(w, 0) >= n - 3, (u, w, n, known)
+    assert "a" not in known["r0"] and "b" not in known["r1"]  # heard directly all along
+    # and the sensors, never in range of each other, hold each other's readings
+    assert all(dist("a", "b", k) > 120.0 for k in range(len(tr["a"])))
+    assert relayed(doc)["a"] >= 3 and relayed(doc)["b"] >= 3
