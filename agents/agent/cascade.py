@@ -55,7 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from agents.agent.bridge import BridgeRole, bridge_goal, bridge_role
 from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
-from agents.control.fixed_wing import FixedWing
+from agents.control.fixed_wing import FixedWing, lead_compensated_setpoint
 from agents.control.mpc import MpcCommand, MpcController, MpcSettings, VehicleView
 from agents.control.safety import GuardNeighbour, GuardResult, separation_guard
 from agents.control.terms.checkpoints import Checkpoints, advance_penalties
@@ -970,8 +970,12 @@ class Cascade:
             assert isinstance(spec, FixedWingSpec)
             phi = float(x[3])
             s = spec.speed_m_s
-            return VelocitySetpoint((s * math.cos(phi), s * math.sin(phi), float(v[0])),
-                                    yaw_rate_rad_s=float(v[1]), speed_m_s=s)
+            # the MPC plans the rates one step ahead; lead the autopilot's lags
+            safety = self.model.safety if isinstance(self.model, FixedWing) else None
+            vz, om = lead_compensated_setpoint(spec, x[4:6], v[0:2], self.settings.dt_s,
+                                               safety=safety)
+            return VelocitySetpoint((s * math.cos(phi), s * math.sin(phi), float(vz)),
+                                    yaw_rate_rad_s=float(om), speed_m_s=s)
         return VelocitySetpoint((float(v[0]), float(v[1]), float(v[2])))
 
     def _hold_or_home(self, x: FloatArray, pos: FloatArray) -> VelocitySetpoint:
