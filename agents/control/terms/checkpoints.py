@@ -28,6 +28,11 @@ A plan "visiting" at ``d_lin = d_check`` could therefore be 6.1 m away and the
 plant would never reach the checkpoint. The term uses the conservative radius
 ``r = lower_factor * (d_check - margin)``, so every planned visit is within
 ``d_check - margin`` in the Euclidean sense; the margin absorbs plant noise.
+The current instant ``k = 0`` is the exception: the position there is known
+exactly, so ``b_vc^0`` is fixed to the plant's rule (1 within ``d_check``
+Euclidean, else 0; :attr:`CheckpointVars.now`). Before, a vehicle 4-5 m from a
+checkpoint -- a visit for the plant -- was "not there yet" for the model, which
+then planned the same checkpoint again one step later and held the vehicle at it.
 
 Checkpoints flagged ``done`` (local concentration below ``c_max``, sec. 4.5.1)
 are left out of the model entirely.
@@ -35,7 +40,7 @@ are left out of the model entirely.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -146,6 +151,9 @@ class CheckpointVars:
         radius_m: visit radius used on the linearized distance [m].
         growth: ``dp_c`` per active checkpoint, shape ``(Ca,)``.
         p_scale: ``p_max^0`` used in the normalization of (4.7b)-(4.7c).
+        now: vehicle ``v`` is within ``d_check`` (Euclidean) of checkpoint ``c``
+            at the current instant: ``b_vc^0`` is fixed to 1, shape ``(V, Ca)``
+            (conservative model only; all ``False`` in the literal one).
     """
 
     active: IntArray
@@ -158,6 +166,7 @@ class CheckpointVars:
     radius_m: float
     growth: FloatArray
     p_scale: float
+    now: BoolArray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
 
 
 def add_checkpoints(
@@ -221,9 +230,24 @@ def add_checkpoints(
     # b_vc^k = 1 => d_vc^k <= r ; impossible visits (d's lower bound above r) fixed to 0
     d_lb, _ = milp.bounds(dist)
     possible = d_lb <= radius
-    visit = milp.add_vars((n_v, n_c, k1), ub=possible.astype(float), binary=True)
-    if np.any(possible):
-        milp.add_implication(visit[possible], dist[possible][:, None], 1.0, const=-radius)
+    vis_lb = np.zeros((n_v, n_c, k1))
+    # k = 0 is the current instant: a vehicle's position there is known exactly,
+    # so its visits are the plant's (Euclidean distance <= d_check): fixed to 1
+    # within d_check, to 0 beyond; no linearization, no margin
+    now = np.zeros((n_v, n_c), dtype=bool)
+    exact0 = np.zeros(n_v, dtype=bool)
+    if conservative:
+        lo0, hi0 = milp.bounds(pos_all[:, 0])
+        exact0 = np.all(lo0 == hi0, axis=1)
+        d0 = np.linalg.norm(lo0[:, None, :] - pos_c[None], axis=-1)
+        now = exact0[:, None] & (d0 <= d_check_m)
+        possible[exact0, :, 0] = now[exact0]
+        vis_lb[:, :, 0] = now
+    visit = milp.add_vars((n_v, n_c, k1), lb=vis_lb, ub=possible.astype(float), binary=True)
+    implied = possible.copy()
+    implied[exact0, :, 0] = False
+    if np.any(implied):
+        milp.add_implication(visit[implied], dist[implied][:, None], 1.0, const=-radius)
 
     # penalties: p^0 fixed; p^{k+1} <= p^0 + (k+1) dp_c bounds every later value
     kk = np.arange(k1)
@@ -256,6 +280,6 @@ def add_checkpoints(
                   lb=0.0)
     out = CheckpointVars(active=active, dist=dist, visit=visit, unvisited=unvisited,
                          held=held, penalty=penalty, p_max=p_max, radius_m=float(radius),
-                         growth=growth, p_scale=scale)
+                         growth=growth, p_scale=scale, now=now)
     problem.record(TERM_PENALTY, "vars", out)
     return out

@@ -151,7 +151,31 @@ def test_planned_visits_are_euclidean_visits(pos, vel, margin) -> None:
     b = np.round(x[cv.visit][0]) > 0.5  # (C, K)
     for c, k in zip(*np.nonzero(b)):
         d = float(np.linalg.norm(planned[k] - cps.positions_m[c]))
-        assert d <= 5.0 - margin + 1e-6
+        # the current instant is the plant's rule exactly (no margin needed)
+        assert d <= (5.0 if k == 0 else 5.0 - margin) + 1e-6
+    # ... and at k = 0 the model visits exactly where the plant does
+    d0 = np.linalg.norm(cps.positions_m - np.asarray(pos)[None], axis=1)
+    np.testing.assert_array_equal(b[:, 0], d0 <= 5.0)
+    np.testing.assert_array_equal(cv.now[0], d0 <= 5.0)
+
+
+def test_current_instant_visit_is_the_plants_euclidean_one() -> None:
+    # 4.8 m along the space diagonal: the plant counts the visit (4.8 <= 5), but
+    # the conservative radius of later steps (0.8165 * 4.5 = 3.67 m on the
+    # linearized distance 3.92 m) would not: k = 0 uses the exact distance
+    p = 4.8 / math.sqrt(3.0) * np.ones(3)
+    cps = Checkpoints.make([[0.0, 0.0, 0.0]], [10.0])
+    assert float(linear_distance(p, n_d=8)) > visit_radius_m(5.0, dim=3, n_d=8, margin_m=0.5)
+    _, cv, x = _solve([np.r_[p, 0.0, 0.0, 0.0]], cps, horizon=2, margin_m=0.5)
+    assert cv is not None and cv.now[0, 0]
+    assert round(x[cv.visit][0, 0, 0]) == 1
+    assert x[cv.penalty][0, 1] == pytest.approx(0.0, abs=1e-6)  # reset at the next step
+    # 5.2 m (linearized 4.25 m <= d_check): no visit now, in either direction
+    q = 5.2 / math.sqrt(3.0) * np.ones(3)
+    _, cq, xq = _solve([np.r_[q, 0.0, 0.0, 0.0]], cps, horizon=1, margin_m=0.5)
+    assert cq is not None and not cq.now[0, 0]
+    assert round(xq[cq.visit][0, 0, 0]) == 0
+    assert xq[cq.penalty][0, 1] == pytest.approx(11.0)
 
 
 def test_visit_radius_and_penalty_bookkeeping() -> None:
