@@ -43,9 +43,6 @@ LOOKAHEAD_STEPS = 20
 attaches to its options (0: none)."""
 LOOKAHEAD_WEIGHT = 1.0
 """Factor of the look-ahead's cost (:class:`Lookahead`)."""
-SECOND_LEG_AXIS = False
-"""Second visits of :func:`visit_options` after :func:`leg_steps` (else the
-Euclidean leg at ``speed_m_s`` plus one step)."""
 LOOKAHEAD_SAME_FIRST = True
 """With a look-ahead, :func:`ranked_visit_plans` returns only plans whose
 vehicles head for the same first checkpoints as the best plan."""
@@ -314,9 +311,8 @@ def visit_options(arrival: IntArray, targets_m: FloatArray, *, horizon: int, sec
     out: list[list[tuple[tuple[int, int], ...]]] = []
     for v in range(n_v):
         opts = VisitOptions([()])
-        legs = leg_steps(targets_m, float(speed_m_s[v]), dt_s)
         if steps > 0:
-            opts.legs = legs
+            opts.legs = leg_steps(targets_m, float(speed_m_s[v]), dt_s)
             opts.steps = steps
         for c in range(n_c):
             k1 = int(arrival[v, c])
@@ -328,14 +324,10 @@ def visit_options(arrival: IntArray, targets_m: FloatArray, *, horizon: int, sec
             for c2 in range(n_c):
                 if c2 == c:
                     continue
-                if SECOND_LEG_AXIS:
-                    # the leg's longest axis at speed_m_s (per-axis limits)
-                    k2 = k1 + int(legs[c, c2])
-                else:
-                    # rest-to-rest minimum time over the straight leg, rounded up and
-                    # one step of slack for the turn: a guess the LP will confirm
-                    dist = float(np.linalg.norm(targets_m[c2] - targets_m[c]))
-                    k2 = k1 + 1 + math.ceil(dist / max(float(speed_m_s[v]), 1e-9) / dt_s)
+                # rest-to-rest minimum time over the straight leg, rounded up and
+                # one step of slack for the turn: a guess the LP will confirm
+                dist = float(np.linalg.norm(targets_m[c2] - targets_m[c]))
+                k2 = k1 + 1 + math.ceil(dist / max(float(speed_m_s[v]), 1e-9) / dt_s)
                 if k2 <= horizon:
                     opts.append(((c, k1), (c2, k2)))
         out.append(opts)

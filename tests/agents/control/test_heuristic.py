@@ -176,3 +176,24 @@ def test_a_vehicle_inside_the_radius_now_visits_in_every_plan() -> None:
         np.testing.assert_allclose(penalty_rollout([10.0, 8.0], np.ones(2), plan.visited)[0, 1],
                                    0.0)
     assert ranked[0].visits[0][-1] == (1, 3)
+
+
+def test_lookahead_candidates_share_the_best_plans_first_checkpoints() -> None:
+    # two vehicles, three checkpoints; every returned candidate sends each
+    # vehicle to the same first checkpoint as the best plan (the MILP's own
+    # objective later only chooses among timings and second visits)
+    lo, hi = _boxes([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    targets = np.array([[12.0, 0, 0], [-12.0, 0, 0], [0.0, 14.0, 0]])
+    arr = earliest_arrivals(lo, hi, targets, 4.0)
+    opts = visit_options(arr, targets, horizon=10, second=True, speed_m_s=np.full(2, 6.4),
+                         dt_s=1.0, lookahead_steps=20)
+    ranked = ranked_visit_plans(arr, [10.0, 12.0, 8.0], np.ones(3), horizon=10, q3=2000,
+                                q4=2000, options=opts, n_best=6)
+    assert len(ranked) > 1
+    first = [seq[0][0] if seq else -1 for seq in ranked[0].visits]
+    assert all([seq[0][0] if seq else -1 for seq in p.visits] == first for p in ranked)
+    assert [p.cost for p in ranked] == sorted(p.cost for p in ranked)
+    # without the look-ahead the ranking mixes first checkpoints
+    plain = ranked_visit_plans(arr, [10.0, 12.0, 8.0], np.ones(3), horizon=10, q3=2000,
+                               q4=2000, options=[list(o) for o in opts], n_best=6)
+    assert len({tuple(seq[0][0] if seq else -1 for seq in p.visits) for p in plain}) > 1
