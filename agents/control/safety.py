@@ -212,7 +212,10 @@ def add_floor(prob: SubsystemProblem, z_min_m: float) -> None:
             x = a @ x + b @ u
             x[3:] = np.clip(x[3:], -vmax, vmax)
             lb[k] = min(z_min_m, float(x[2]))
-        m.set_bounds(cols, lb=np.maximum(lb_old, lb))
+        # never above an upper bound already there (a vehicle diving at the
+        # ground: its reachable box and the domain floor can leave no room)
+        ub_old = m.bounds(cols)[1]
+        m.set_bounds(cols, lb=np.minimum(np.maximum(lb_old, lb), ub_old))
 
 
 # ------------------------------------------------- last-line velocity filter
@@ -291,8 +294,9 @@ def separation_guard(position_m: ArrayLike, velocity_m_s: ArrayLike, command_m_s
     point (Euclidean) in the intersection of these half-spaces and of the speed
     box (Dykstra's alternating projections): the component towards a
     neighbour is cut, the tangential one kept (the vehicle brakes or
-    deflects). With ``z_min_m`` the projection does not push the vehicle
-    below that altitude faster than the command itself did.
+    deflects). With ``z_min_m`` the ground is one more such neighbour, one
+    that keeps no share: the descent is limited so that the vehicle can stop
+    above ``z_min_m`` (``binding`` then names ``"floor"``).
     """
     p = np.asarray(position_m, dtype=float).reshape(3)
     v0 = np.asarray(velocity_m_s, dtype=float).reshape(3)
@@ -315,8 +319,12 @@ def separation_guard(position_m: ArrayLike, velocity_m_s: ArrayLike, command_m_s
                                    lag_s=lag_s)
         rows.append((n, -allow, nb.vehicle_id, d))
     if z_min_m is not None and math.isfinite(z_min_m):
-        rows.append((np.array([0.0, 0.0, 1.0]),
-                     min(float(cmd[2]), (z_min_m - float(p[2])) / dt_s), "", math.inf))
+        # the ground as an obstacle that does not yield: the descent is limited
+        # so that the vehicle can stop above z_min (and the projection away
+        # from a neighbour above never drives it into the ground)
+        allow = approach_allowance(float(p[2]) - z_min_m, -float(v0[2]), dt_s=dt_s,
+                                   decel_m_s2=decel_m_s2, lag_s=lag_s)
+        rows.append((np.array([0.0, 0.0, 1.0]), -allow, "floor", float(p[2]) - z_min_m))
 
     def ok(v: FloatArray) -> bool:
         return all(float(n @ v) >= b - 1e-9 for n, b, _, _ in rows)

@@ -283,3 +283,72 @@ def test_teammates_only_while_heard_and_alive() -> None:
                                  received=[state("b", 1, 1.0, here)]))
     assert [e.detail for e in act.events if e.kind == "teammate_lost"] == ["b"]
     assert c.teammates_in_range(1.0) == []
+
+
+# ------------------------------------------------------- separation guard
+def _dense_start(guard: bool, mpc_over: dict[str, Any], steps: int = 16) -> tuple[float, int]:
+    """Three quadrotors in a dense start (max_subsystem 2: the third is outside
+    a's subsystem), each a Cascade flying a point-mass plant with the
+    velocity lag; teammates' States arrive one tick late (lockstep). Returns
+    the closest approach over the run (straight segments between ticks) and
+    the number of guard events."""
+    import dataclasses
+
+    from agents.sim.plants import PlantCommand, PlantState, PointMassOptions, PointMassPlant
+    from skyplume.simulate.result import separations
+
+    sc = scenario(
+        vehicles=[{"id": "a", "kind": "quadrotor", "start": [0, 0, 10]},
+                  {"id": "b", "kind": "quadrotor", "start": [0, 4, 10]},
+                  {"id": "c", "kind": "quadrotor", "start": [14, 2, 10]}],
+        checkpoints=[{"id": "w", "position": [-12, 2, 10], "penalty": 40},
+                     {"id": "e", "position": [26, 2, 10], "penalty": 40},
+                     {"id": "m", "position": [7, 2, 10], "penalty": 60}],
+        mpc={"horizon": 6, "time_limit": 30.0, "max_subsystem": 2, "d_col": 2})
+    cas = {}
+    for vid in ("a", "b", "c"):
+        st = settings_from_scenario(sc, vid, mpc_overrides={"mip_work_checks": 4,
+                                                            "min_improve_s": math.inf,
+                                                            **mpc_over})
+        if not guard:
+            st = dataclasses.replace(st, guard=None)
+        cas[vid] = Cascade(st, mpc_budget_clock=lambda: 0.0)
+    opts = PointMassOptions(noise_m_s2=0.0)
+    rng = np.random.default_rng(0)
+    plants = {v.id: PointMassPlant(PlantState(0.0, tuple(float(x) for x in v.start),
+                                              (0.0, 0.0, 0.0), 0.0, 0.0),
+                                   options=opts, rng=rng) for v in sc.vehicles}
+    inbox: dict[str, list[Any]] = {v: [] for v in cas}
+    pos: dict[str, dict[float, Any]] = {v: {} for v in cas}
+    times, n_guard = [], 0
+    for k in range(steps):
+        t = float(k)
+        times.append(t)
+        acts = {}
+        for vid, c in cas.items():
+            s = plants[vid].state
+            pos[vid][t] = tuple(s.pos)
+            acts[vid] = c.step(t, StepInputs(state=odo(vid, t, tuple(s.pos), tuple(s.vel)),
+                                             received=inbox[vid]))
+            n_guard += sum(e.kind == "separation_guard" for e in acts[vid].events)
+        for vid in cas:
+            inbox[vid] = [m for j in cas if j != vid for m in acts[j].publish
+                          if isinstance(m, (State, Penalties))]
+            plants[vid].step(PlantCommand(vel_enu_m_s=acts[vid].command.vel_enu_m_s), 1.0)
+    worst, _ = separations(times, pos, d_col_m=2.0)
+    return worst, n_guard
+
+
+def test_guard_alone_keeps_d_col_in_a_dense_start_the_planner_ignores() -> None:
+    # the MPC with collision avoidance off sends the vehicles through each other
+    # to the checkpoints; the guard on the set-point alone keeps d_col
+    off = {"collision": "off"}
+    worst0, _ = _dense_start(False, off)
+    assert worst0 < 2.0
+    worst, n_guard = _dense_start(True, off)
+    assert worst >= 2.0 and n_guard > 0
+
+
+def test_dense_start_with_a_teammate_outside_the_subsystem_keeps_d_col() -> None:
+    worst, _ = _dense_start(True, {})
+    assert worst >= 2.0

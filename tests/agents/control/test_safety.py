@@ -274,7 +274,27 @@ def test_guard_does_not_push_below_the_floor() -> None:
     p, v = np.array([0.0, 0.0, 3.0]), np.zeros(3)
     nb = GuardNeighbour("b", np.array([0.0, 0.0, 5.0]), 0.5)
     out = separation_guard(p, v, np.array([1.0, 0.0, 0.0]), [nb], z_min_m=2.0, **GUARD)
-    assert out.changed and out.velocity[2] >= (2.0 - 3.0) / 1.0 - 1e-6
+    floor = approach_allowance(1.0, 0.0, dt_s=1.0, decel_m_s2=2.5, lag_s=0.5)
+    assert out.changed and -floor - 1e-6 <= out.velocity[2] < 0.0
+    # a dive at the ground is braked even with nobody around
+    dive = separation_guard(np.array([0.0, 0.0, 8.0]), np.array([0.0, 0.0, -6.0]),
+                            np.array([0.0, 0.0, -6.0]), [], z_min_m=2.0, **GUARD)
+    assert dive.changed and dive.binding == ("floor",) and dive.velocity[2] > -3.0
+
+
+def test_floor_bounds_of_a_vehicle_diving_at_the_ground_stay_consistent() -> None:
+    # 3 m up, descending at 7.7 m/s: the reachable box (domain floor z = 0
+    # included) ends below the climb altitude the floor would ask for; the
+    # bounds must stay lb <= ub (seen in the 10-vehicle patrol: "build error:
+    # set_bounds: lb > ub", a fallback)
+    a = quadrotor("a", (0, 0, 3.03), (2.0, -2.0, -7.7))
+    prob = SubsystemProblem.build([a.model], [a.state], horizon=10, dt_s=1.0,
+                                  pos_lb=np.array([-500.0, -500.0, 0.0]),
+                                  pos_ub=np.array([500.0, 500.0, 250.0]))
+    add_floor(prob, 2.0)
+    lb, ub = prob.milp.bounds(prob.vehicles[0].pos[1:, 2])
+    assert np.all(lb <= ub) and lb[-1] == pytest.approx(2.0)
+    assert prob.solve(time_limit_s=5.0).ok
 
 
 def test_guard_keeps_d_col_between_two_vehicles_that_fly_at_each_other() -> None:
