@@ -62,7 +62,7 @@ def test_bridge_keeps_the_sensors_linked_and_a_plain_teammate_does_not(
     # a-r-b is a chain the whole mission; without the role the third vehicle patrols too
     assert linked[True] == 1.0 and with_role["linked_fraction"] == 1.0
     # without it the third vehicle is one more patroller: the pair is linked only while
-    # it happens to be in between (23 % at fe2d892; 81 % since the patrol heuristic's
+    # it happens to be in between (26 % at a3de6e3; 81 % since the patrol heuristic's
     # look-ahead, 7d25667, leaves it idle between the two others)
     assert linked[False] < 0.9
     end = {v: tr[-1] for v, tr in with_role["trajectories"].items()}
