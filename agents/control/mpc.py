@@ -143,7 +143,10 @@ class MpcSettings:
             check after 60-90 ms); else the previous plan or the fallback.
         reserve_s: part of the budget kept back for handing the model to HiGHS,
             its overshoot of the time limit and reading the solution [s]; the
-            controller adds the 90th percentile of HiGHS' recent overruns.
+            controller adds the largest of HiGHS' last 20 overruns (with and
+            without a MIP start apart). The step is deadline-driven: the
+            command applied if HiGHS gives nothing usable (previous plan or
+            fallback) is computed before HiGHS, which gets what is left.
         lp_time_limit_s: limit of each of the heuristic's LPs [s] (they are
             small; the limit only guards against pathological cases).
         threads: HiGHS threads.
@@ -884,7 +887,8 @@ class MpcController:
             alt = self._timed_fallback(own, ids, t0, t_build, prob, team, teammates)
         kind = "start" if start is not None else "nostart"
         t_solve = self._clock()
-        remaining = deadline - st.reserve_s - max(_p90(self._overrun[kind]), 0.0) - t_solve
+        # (the largest recent overrun: a single late limit check costs the budget)
+        remaining = deadline - st.reserve_s - max(self._overrun[kind], default=0.0) - t_solve
         if self._infeasible_hint:
             # the trajectory LP without visits cannot keep the hard rows the
             # MILP shares with it (neighbour-plane contracts): HiGHS could only
