@@ -46,6 +46,7 @@ import highspy
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agents.control import safety as _safety
 from agents.control.distance import directions, lower_factor
 from agents.control.dynamics import (
     DoubleIntegrator,
@@ -796,6 +797,7 @@ class MpcController:
         self._alt_cost: deque[float] = deque(maxlen=20)  # fallback command cost [s]
         self._repair_cost: deque[float] = deque(maxlen=20)  # start repair LP cost [s]
         self._probed = False  # this step's contract feasibility LP ran
+        self._contracts_hard = True  # the contracts' d_col / 2 part is hard
         self._infeasible_hint = False  # this step's MILP shown infeasible by an LP
         # the neighbour-plane contracts of the model being built (for the heuristic)
         self._contracts: list[tuple[int, FloatArray, float]] = []
@@ -1058,6 +1060,8 @@ class MpcController:
             add_plane_contracts(prob, contracts, d_col_m=st.d_col_m,
                                 margin_m=st.collision_margin_m, weight=st.neighbour_weight)
             self._contracts = list(contracts)
+            # read when the rows are added (the module switch may change)
+            self._contracts_hard = bool(_safety.HARD_CONTRACTS)
         if st.floor_margin_m is not None and st.domain_lb_m is not None:
             add_floor(prob, float(st.domain_lb_m[-1]) + st.floor_margin_m)
         if st.effort_weight > 0:
@@ -1149,7 +1153,7 @@ class MpcController:
                 xc, guess = self._separate_start(prob, team, cpv, sep, visits, p_end, cp_pos,
                                                  is_di)
                 if (xc is None and guess is None and rank == 0 and self._contracts
-                        and not self._probed
+                        and self._contracts_hard and not self._probed
                         and self._contracts_infeasible(prob, team, cp_pos, is_di)):
                     # no trajectory keeps the plane contracts: the MILP is infeasible
                     self._infeasible_hint = True
@@ -1208,7 +1212,8 @@ class MpcController:
                               threads=st.threads, time_limit_s=self._lp_limit_s,
                               full_vehicles=prob.vehicles, full_milp=prob.milp,
                               contracts=self._contracts, d_col_m=st.d_col_m,
-                              margin_m=st.collision_margin_m)
+                              margin_m=st.collision_margin_m,
+                              contracts_hard=self._contracts_hard)
         if lp is None:
             return None, None
         for _ in range(3):
@@ -1277,7 +1282,8 @@ class MpcController:
                               threads=st.threads, time_limit_s=self._lp_limit_s,
                               full_vehicles=prob.vehicles, full_milp=prob.milp,
                               contracts=self._contracts, d_col_m=st.d_col_m,
-                              margin_m=st.collision_margin_m)
+                              margin_m=st.collision_margin_m,
+                              contracts_hard=self._contracts_hard)
         if lp is None:
             return False
         return lp.infeasible()
@@ -1685,6 +1691,7 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
                      contracts: Sequence[tuple[int, FloatArray, float]] = (),
                      d_col_m: float = 0.0, margin_m: float = 0.0,
                      contract_weight: float = 1.0e3, samples: int = 4,
+                     contracts_hard: bool = True,
                      ) -> _TrajectoryLp | None:
     """Every vehicle's trajectory through its planned visits (one LP of ~100
     columns per vehicle, coupled only by separation rows added later with
@@ -1702,7 +1709,8 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
     the neighbour-plane ``contracts`` of :func:`~agents.control.safety.plane_contracts`
     the same rows as :func:`~agents.control.safety.add_plane_contracts` adds
     there (``d_col / 2`` hard, the margin half soft at ``contract_weight`` per
-    metre): trajectories planned without them make the fixed-binary LP of the
+    metre; with ``contracts_hard`` false all of it soft, as the model then
+    has it): trajectories planned without them make the fixed-binary LP of the
     full model infeasible for every candidate (measured: 7 % of the 4-vehicle
     steps had no MIP start).
     """
@@ -1748,10 +1756,13 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
         sag = float(np.linalg.norm(model.spec.u_max)) * (dt_s / samples) ** 2 / 8.0
         need = sc + 0.5 * d_col_m + sag + 0.5 * margin_m
         e2 = m.add_vars((horizon, samples), lb=0.0, ub=0.5 * margin_m, cost=contract_weight)
+        e1 = None if contracts_hard else m.add_vars((horizon, samples), lb=0.0,
+                                                    cost=contract_weight)
         for k in range(horizon):
             for j, t in enumerate(tau):
-                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], [e2[k, j]]])
-                cof = np.concatenate([gc, t * gc, 0.5 * t * t * gc, [1.0]])
+                slack = [e2[k, j]] if e1 is None else [e2[k, j], e1[k, j]]
+                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], slack])
+                cof = np.concatenate([gc, t * gc, 0.5 * t * t * gc, np.ones(len(slack))])
                 # a little above the requirement, so the fixed LP is feasible too
                 m.add_row(idx, cof, lb=need + 1e-6)
     try:

@@ -359,7 +359,7 @@ def test_no_start_and_no_time_applies_the_previous_plan() -> None:
     np.testing.assert_allclose(cmd.plan_m[0], first.plan_m[1], atol=1e-6)
 
 
-def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes() -> None:
+def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes(monkeypatch) -> None:
     # head-on, 6 m apart closing at 16 m/s: the braking manoeuvres overlap, so
     # no trajectory keeps the hard half of the neighbour-plane contract; the
     # trajectory LP proves it (HiGHS agrees: the MILP is infeasible) and the
@@ -382,6 +382,13 @@ def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes() -> No
     calm = MpcController(st).step(quadrotor("a", (20, 20, 10)), [quadrotor("b", (25, 25, 10))],
                                   cps)
     assert calm.status in ("optimal", "feasible") and calm.source in ("heuristic", "mip")
+    # soft contracts (the safety module's switch): the MILP is feasible, no shortcut
+    from agents.control import safety
+
+    monkeypatch.setattr(safety, "HARD_CONTRACTS", False)
+    soft = MpcController(st).step(a, [b], cps)
+    assert not soft.reason.startswith("infeasible: plane contracts")
+    assert soft.control.shape == (3,) and np.all(np.isfinite(soft.control))
 
 
 def test_heuristic_trajectories_keep_the_plane_contracts() -> None:
