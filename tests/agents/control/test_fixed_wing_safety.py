@@ -18,11 +18,14 @@ from agents.control.fixed_wing import (
     FixedWing,
     FixedWingSafety,
     add_encounter_separation,
+    excursion_plane,
+    excursion_value,
     joint_maneuver,
     lag_response,
     lead_command,
     lead_compensated_setpoint,
     step_nonlinear,
+    turn_excursion,
     turn_lookahead_s,
 )
 from agents.control.milp import Milp
@@ -300,3 +303,84 @@ def test_lead_keeps_the_lagged_plant_inside_the_domain_in_a_tailwind() -> None:
     assert len(shares) >= 10 and min(shares) > 0.97  # the planned turn acceleration
     assert tr[:, 0].max() <= 500.0 and np.abs(tr[:, 1]).max() <= 500.0
     assert tr[:, 2].min() >= 0.0
+
+
+def test_turn_excursion_limits() -> None:
+    # straight at the edge from straight flight: the 90-degree turn's forward travel;
+    # turning at the limit: the circle's extent R (1 - sin|psi|); flying away slowly: 0
+    s = SPEC.speed_m_s
+    r = s / W_MAX
+    for f in (0.5, 1.0):
+        e = turn_excursion(SPEC, 0.0, 0.0, accel_factor=f, lag_s=1.5)
+        assert float(e) == pytest.approx(s * turn_lookahead_s(SPEC, accel_factor=f), rel=0.01)
+    for psi in (0.0, 0.5, 1.2):
+        e = turn_excursion(SPEC, -psi, W_MAX, lag_s=0.0)
+        assert float(e) == pytest.approx(r * (1 + math.sin(psi)), rel=0.01)
+        e = turn_excursion(SPEC, psi, W_MAX, lag_s=0.0)
+        assert float(e) == pytest.approx(r * (1 - math.sin(psi)), rel=0.01, abs=1.0)
+    assert float(turn_excursion(SPEC, math.pi, 0.0)) == 0.0
+    # a drift toward the edge adds its travel; unwinding near the edge costs room
+    assert float(turn_excursion(SPEC, 0.0, W_MAX, drift_m_s=2.0)) > float(
+        turn_excursion(SPEC, 0.0, W_MAX)) + 10.0
+    assert float(turn_excursion(SPEC, 0.0, 0.5 * W_MAX)) > float(
+        turn_excursion(SPEC, 0.0, W_MAX)) + 50.0
+    # the cached, interpolated table matches the direct integration
+    safety = FixedWingSafety()
+    rng = np.random.default_rng(1)
+    psi, om = rng.uniform(-math.pi, math.pi, 30), rng.uniform(-W_MAX, W_MAX, 30)
+    e_tab = excursion_value(SPEC, safety, psi, om)
+    e_dir = turn_excursion(SPEC, psi, om, accel_factor=safety.recovery_accel_factor,
+                           lag_s=safety.turn_lag_s, drift_m_s=safety.drift_m_s)
+    err = e_tab - e_dir
+    assert np.all(err >= -(0.05 * e_dir + 10.0))  # at the kinks it errs on the safe side
+    assert np.max(np.abs(err)) < 40.0 and np.mean(np.abs(err)) < 5.0
+    # the plane of the MILP rows lies on or above the table on its box's 3 x 3 grid
+    hp, ho = np.full(30, 0.2), np.full(30, 0.3 * W_MAX)
+    for sense in (1.0, -1.0):
+        c, g_psi, g_om = excursion_plane(SPEC, safety, psi, om, hp, ho, sense)
+        for a in (-1.0, 0.0, 1.0):
+            for b in (-1.0, 0.0, 1.0):
+                e = excursion_value(SPEC, safety, psi + a * hp, om + b * ho, sense)
+                assert np.all(c + g_psi * a * hp + g_om * b * ho >= e - 1e-6)
+
+
+def _edge_loop(safety: FixedWingSafety, wind: tuple[float, float, float], steps: int
+               ) -> tuple[np.ndarray, list[str]]:
+    """fig314's fixed-wing flown long: MPC + the simulator's lagged plant + lead,
+    the designed waypoint far outside the +x edge, so the wing comes back to the
+    edge again and again."""
+    x0 = np.array([-50.0, -50.0, 20.0, 0.0, 0.0, 0.0])
+    goal = np.array([2000.0, -50.0, 20.0])
+    ctrl = MpcController(MpcSettings(dt_s=1.0, horizon=10, d_col_m=2.0, time_limit_s=1.0,
+                                     domain_lb_m=(-500.0, -500.0, 0.0),
+                                     domain_ub_m=(500.0, 500.0, 50.0)))
+    model = FixedWing(safety=safety)
+    p = _plant(x0, wind)
+    traj = [x0.copy()]
+    status = []
+    for _ in range(steps):
+        x = _plant_state(p)
+        cmd = ctrl.step(VehicleView("fw0", model, x.copy(), goal))
+        status.append(cmd.status)
+        vz, om = lead_compensated_setpoint(SPEC, x[4:6], np.asarray(cmd.velocity, float), 1.0,
+                                           safety=model.safety)
+        p.step(PlantCommand((0.0, 0.0, float(vz)), float(om)), 1.0)
+        traj.append(_plant_state(p))
+    return np.array(traj), status
+
+
+def test_repeated_edge_approaches_in_a_wind_stay_inside() -> None:
+    # 2 m/s wind toward the edge the MPC does not model, 160 s. With the older
+    # per-step velocity look-ahead the wing unwound its turn through the heading
+    # at the edge and left the domain on the third approach (x = 713 m at t = 121 s);
+    # the recoverable-turn rows keep it circling inside.
+    tr, status = _edge_loop(FixedWingSafety(), (2.0, 0.0, 0.0), 160)
+    assert "fallback" not in status
+    assert tr[:, 0].max() <= 500.0 and tr[:, 0].min() >= -500.0
+    assert np.abs(tr[:, 1]).max() <= 500.0
+    assert tr[:, 2].min() >= 0.0
+    # it does come back toward the edge (pulled by the waypoint) more than once:
+    # three or more separate visits of the eastern half heading east
+    east = (tr[:, 0] > 0.0) & (np.cos(tr[:, 3]) > 0.5)
+    visits = int(np.sum(east[1:] & ~east[:-1]))
+    assert visits >= 3
