@@ -93,11 +93,40 @@ TEAM_STREAMS: dict[str, type[Any]] = {
 }  # fmt: skip
 """Registry name -> message class of every stream an agent shares with its team."""
 
-CONSUMED_STREAMS: tuple[str, ...] = ("state", "measurement", "waypoints", "penalties")
+CONSUMED_STREAMS: tuple[str, ...] = ("state", "measurement", "waypoints", "penalties",
+                                     "estimate")
 """The teammate streams an agent subscribes to: what its cascade uses. A
-teammate's estimate and plan are published for the operator (backend, viewers);
-no cascade reads them, so an agent does not decode them (with 10 vehicles in
-range that was ~40 % of the messages each agent took per tick)."""
+teammate's plan is published for the operator (backend, viewers) only and is not
+decoded. The estimate (sec. 3.4.5's shared theta_bar) is a starting point of the
+own estimator (:mod:`agents.estimation.starts`); it is a latest-value stream
+(:data:`LATEST_ONLY`) decoded without its covariance (:class:`_SharedEstimate`),
+and not subscribed with ``AgentOptions.team_estimates=False``."""
+
+LATEST_ONLY: frozenset[str] = frozenset({"estimate"})
+"""Consumed streams of which only a teammate's newest message matters: the inbox
+keeps and delivers only the newest one (up to the tick's watermark in lockstep,
+where it waits for that one only, not for every older one)."""
+
+
+class _SharedEstimate(msgspec.Struct, frozen=True, kw_only=True, tag="estimate",
+                      tag_field="type"):
+    """The part of a teammate's :class:`Estimate` its cascade uses.
+
+    Decoding into it skips the 6x6 covariance (unknown fields are ignored); the
+    delivered :class:`Estimate` has none (:meth:`message`).
+    """
+
+    v: int
+    vehicle: str
+    seq: int
+    t_s: float
+    theta: tuple[float, float, float, float, float, float]
+    n_measurements: int = 0
+    ok: bool = True
+
+    def message(self) -> Estimate:
+        return Estimate(vehicle=self.vehicle, seq=self.seq, t_s=self.t_s, theta=self.theta,
+                        n_measurements=self.n_measurements, ok=self.ok)
 
 @dataclass(frozen=True)
 class AgentOptions:
@@ -128,6 +157,9 @@ class AgentOptions:
             what was published, the report included).
         history_capacity: entries kept per published stream for back-fill
             (kind -> count; others: :data:`agents.agent.history.DEFAULT_CAPACITY`).
+        team_estimates: subscribe to the teammates' estimates (starting points of
+            the own estimator) if the cascade uses them
+            (``CascadeSettings.starts.use_shared``); False: never.
     """
 
     lockstep_wait_s: float = 10.0
@@ -139,6 +171,7 @@ class AgentOptions:
     fast_safety_limit_s: float = 30.0
     linger_s: float = 0.05
     history_capacity: Mapping[str, int] | None = None
+    team_estimates: bool = True
 
 
 @dataclass
@@ -197,16 +230,17 @@ def fast_mpc_overrides(effort: int, *, safety_limit_s: float = 30.0) -> dict[str
 class _Inbox:
     """Teammate messages by (vehicle, stream, seq), filled on zenoh threads."""
 
-    def __init__(self, me: str) -> None:
+    def __init__(self, me: str, streams: Sequence[str] = CONSUMED_STREAMS) -> None:
         self.me = me
+        self.streams = frozenset(streams)
         self._cond = threading.Condition()
-        self._buf: dict[tuple[str, str], dict[int, TeamMessage]] = {}
+        self._buf: dict[tuple[str, str], dict[int, TeamMessage | _SharedEstimate]] = {}
         self._released: dict[tuple[str, str], int] = {}
         self._checkpoints: CheckpointSet | None = None
         self._commands: list[Command] = []
         self.counts: Counter[str] = Counter()
 
-    def put(self, stream: str, msg: TeamMessage) -> None:
+    def put(self, stream: str, msg: TeamMessage | _SharedEstimate) -> None:
         if msg.vehicle == self.me:
             return
         with self._cond:
@@ -237,11 +271,13 @@ class _Inbox:
             if vid == self.me or vid in skip:
                 continue
             for stream, last in streams.items():
-                if stream not in CONSUMED_STREAMS:
+                if stream not in self.streams:
                     continue
                 k = (vid, stream)
                 have = self._buf.get(k, {})
                 start = self._released.get(k, -1) + 1
+                if stream in LATEST_ONLY:
+                    start = max(start, last)
                 if any(s not in have for s in range(start, last + 1)):
                     return False
         return True
@@ -267,7 +303,11 @@ class _Inbox:
                     limit = marks.get(vid, {}).get(stream, -1)
                 seqs = sorted(s for s in self._buf[k] if s <= limit)
                 for s in seqs:
-                    out.append((stream, self._buf[k].pop(s)))
+                    got = self._buf[k].pop(s)
+                    if stream in LATEST_ONLY and s != seqs[-1]:
+                        continue
+                    out.append((stream, got.message() if isinstance(got, _SharedEstimate)
+                                else got))
                 if seqs:
                     self._released[k] = max(self._released.get(k, -1), seqs[-1])
         return out
@@ -319,7 +359,12 @@ class AgentProcess:
         self.cascade = Cascade(settings, timer=timer, mpc_budget_clock=budget)
         self.comm = CommModel.from_scenario(scenario)
         self.filter: CommFilter[TeamMessage] = CommFilter(vehicle_id, self.comm)
-        self.inbox = _Inbox(vehicle_id)
+        # teammates' estimates only when this cascade uses them as starting points
+        starts = getattr(settings, "starts", None)  # CascadeSettings.starts (StartSettings)
+        self.team_estimates = self.options.team_estimates and bool(
+            getattr(starts, "use_shared", False))
+        self.inbox = _Inbox(vehicle_id, [n for n in CONSUMED_STREAMS
+                                         if n != "estimate" or self.team_estimates])
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._vanished: set[str] = set()
@@ -343,8 +388,9 @@ class AgentProcess:
             for name in (*TEAM_STREAMS, "events", "report")
         }
         self._entities: list[Any] = []
-        for name in CONSUMED_STREAMS:
-            self._entities.append(subscribe(session, keys.wildcard(name), TEAM_STREAMS[name],
+        for name in (n for n in CONSUMED_STREAMS if n in self.inbox.streams):
+            cls = _SharedEstimate if name == "estimate" else TEAM_STREAMS[name]
+            self._entities.append(subscribe(session, keys.wildcard(name), cls,
                                             self._team_callback(name)))
         self._entities.append(subscribe(session, keys.checkpoints(), CheckpointSet,
                                         lambda _k, m: self.inbox.put_checkpoints(m)))

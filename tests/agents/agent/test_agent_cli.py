@@ -1,7 +1,9 @@
-"""``skyplume agent`` start-up: the mission document over Zenoh, clear errors."""
+"""``skyplume agent`` start-up (the mission document over Zenoh, clear errors) and
+the teammates' estimates it consumes."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -9,9 +11,18 @@ import pytest
 import zenoh
 
 from agents.agent.mission import fetch_mission, serve_mission
+from agents.agent.process import CONSUMED_STREAMS, LATEST_ONLY, _Inbox, _SharedEstimate
 from agents.protocol.keys import MissionKeys
+from agents.protocol.messages import Estimate
 from agents.protocol.scenario import parse_scenario
-from agents.transport.zenoh_session import SessionConfig, free_port, loopback, open_session
+from agents.transport.zenoh_session import (
+    SessionConfig,
+    free_port,
+    loopback,
+    open_session,
+    publisher,
+    subscribe,
+)
 from skyplume.cli import main
 
 SCENARIO = Path(__file__).parents[3] / "scenarios" / "table41_both.json"
@@ -61,3 +72,42 @@ def test_agent_rejects_a_vehicle_that_is_not_in_the_mission(
     assert rc == 2
     assert "uav9" in capsys.readouterr().err
     assert main(["agent", "--mission", "a/b", "--vehicle", "uav0"]) == 2
+
+
+def test_teammate_estimates_arrive_latest_only_without_covariance(
+        router: tuple[zenoh.Session, str]) -> None:
+    """A teammate's estimates over real Zenoh: the inbox delivers only the newest
+    up to the watermark, decoded without the covariance (the cascade's start)."""
+    assert "estimate" in CONSUMED_STREAMS and "estimate" in LATEST_ONLY
+    server, ep = router
+    keys = MissionKeys("m44")
+    peer = open_session(SessionConfig(mode="peer", listen=(loopback(free_port()),),
+                                      connect=(ep,)))
+    inbox = _Inbox("uav0")
+    sub = subscribe(peer, keys.wildcard("estimate"), _SharedEstimate,
+                    lambda _k, m: inbox.put("estimate", m))
+    pub = publisher(server, keys, "estimate", "uav1")
+    cov = [[float(i == j) for j in range(6)] for i in range(6)]
+    try:
+        time.sleep(0.5)  # subscription discovery
+        for s in range(4):
+            pub.put(Estimate(vehicle="uav1", seq=s, t_s=2.0 * s,
+                             theta=(1000.0 + s, 12.0, 2.0, 5.0, 0.0, -100.0),
+                             covariance=cov, n_measurements=10 + s, ok=True))
+        got = inbox.release({"uav1": {"estimate": 2}}, wait_s=10.0, skip=set)
+        assert [(st, m.seq) for st, m in got] == [("estimate", 2)]
+        m = got[0][1]
+        assert isinstance(m, Estimate)
+        assert m.theta[0] == 1002.0 and m.n_measurements == 12 and m.covariance == []
+        rest = inbox.release({"uav1": {"estimate": 3}}, wait_s=10.0, skip=set)
+        assert [m.seq for _, m in rest] == [3]
+        # an older one arriving late is not delivered again
+        inbox.put("estimate", _SharedEstimate(v=m.v, vehicle="uav1", seq=1, t_s=2.0,
+                                              theta=m.theta))
+        assert inbox.release(None, wait_s=0.0, skip=set) == []
+        # without estimates subscribed, a watermark on them is not waited for
+        plain = _Inbox("uav0", [n for n in CONSUMED_STREAMS if n != "estimate"])
+        assert plain.release({"uav1": {"estimate": 5}}, wait_s=0.0, skip=set) == []
+    finally:
+        sub.close()
+        peer.close()
