@@ -159,6 +159,11 @@ class CascadeSettings:
             no designs, no patrol. None: a sensor vehicle.
         guard: the last-line separation filter on the velocity set-point of a
             quadrotor (:class:`GuardSettings`); None: off.
+        velocity_lag_s: time constant [s] of a quadrotor's velocity loop, if
+            known: the set-point then leads the planned velocity so that a
+            first-order lag reaches ``v^1`` after one step
+            (``v0 + (v^1 - v0) / (1 - exp(-dt / lag))``); 0: the planned
+            velocity as it is (default).
     """
 
     vehicle_id: str
@@ -186,6 +191,7 @@ class CascadeSettings:
     home_gain_1_s: float = 0.5
     bridge: BridgeRole | None = None
     guard: GuardSettings | None = field(default_factory=lambda: GuardSettings())
+    velocity_lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.vehicle_id not in self.team:
@@ -196,6 +202,8 @@ class CascadeSettings:
             raise ValueError("theta_init must have 6 entries")
         if self.lookahead_steps < 0:
             raise ValueError("lookahead_steps must be >= 0")
+        if not self.velocity_lag_s >= 0:
+            raise ValueError("velocity_lag_s must be >= 0")
 
     @property
     def me(self) -> VehicleInfo:
@@ -976,6 +984,12 @@ class Cascade:
                                                safety=safety)
             return VelocitySetpoint((s * math.cos(phi), s * math.sin(phi), float(vz)),
                                     yaw_rate_rad_s=float(om), speed_m_s=s)
+        lag = self.settings.velocity_lag_s
+        if lag > 0.0 and isinstance(self.me.spec, QuadrotorSpec) and x.size >= 6:
+            v0 = x[3:6]
+            gain = 1.0 / -math.expm1(-self.settings.dt_s / lag)
+            vm = self.me.spec.v_max_m_s
+            v = np.clip(v0 + gain * (v - v0), -vm, vm)
         return VelocitySetpoint((float(v[0]), float(v[1]), float(v[2])))
 
     def _hold_or_home(self, x: FloatArray, pos: FloatArray) -> VelocitySetpoint:

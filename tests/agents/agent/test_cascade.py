@@ -352,3 +352,29 @@ def test_guard_alone_keeps_d_col_in_a_dense_start_the_planner_ignores() -> None:
 def test_dense_start_with_a_teammate_outside_the_subsystem_keeps_d_col() -> None:
     worst, _ = _dense_start(True, {})
     assert worst >= 2.0
+
+
+def test_velocity_lead_makes_a_lagged_plant_fly_the_planned_velocity() -> None:
+    import dataclasses
+
+    from agents.sim.plants import PlantCommand, PlantState, PointMassOptions, PointMassPlant
+
+    sc = scenario()
+    out = {}
+    for lag in (0.0, 0.5):
+        st = dataclasses.replace(settings_from_scenario(sc, "a"), velocity_lag_s=lag)
+        c = Cascade(st, mpc_budget_clock=lambda: 0.0)
+        plant = PointMassPlant(PlantState(0.0, (20.0, 20.0, 10.0), (0.0, 0.0, 0.0), 0.0, 0.0),
+                               options=PointMassOptions(tau_s=0.5, noise_m_s2=0.0),
+                               rng=np.random.default_rng(0))
+        act = c.step(0.0, StepInputs(state=odo("a", 0.0, (20.0, 20.0, 10.0))))
+        plan = c._plan
+        assert plan is not None
+        v1 = 2.0 * (plan[1] - plan[0])  # exact double integrator from rest
+        plant.step(PlantCommand(vel_enu_m_s=act.command.vel_enu_m_s), 1.0)
+        out[lag] = (np.asarray(plant.state.vel), v1)
+    vel, v1 = out[0.5]
+    assert float(np.linalg.norm(v1)) > 1.0
+    np.testing.assert_allclose(vel, v1, atol=1e-6)
+    vel0, v10 = out[0.0]  # without the lead the lag realizes 86 % of the change
+    np.testing.assert_allclose(vel0, (1.0 - math.exp(-2.0)) * v10, atol=1e-6)
