@@ -18,6 +18,12 @@ schedule with one LP and hand the result to HiGHS as a full MIP start:
    visit to checkpoint c at its earliest arrival" (optionally followed by a
    second visit), scores every combination with the exact J3 + J4 plus a
    separable per-vehicle estimate of the distance terms, and returns the best.
+4. :class:`Lookahead` / :func:`tail_cost` -- the horizon N = 10 is myopic (a
+   checkpoint nobody reaches within it costs the same wherever the vehicles
+   end up), so the score also charges a greedy continuation of every plan for
+   ``L`` steps beyond the horizon; with it, ranked plans share the best plan's
+   first checkpoints. Not part of the thesis' objective (4.8): only the MIP
+   starts are ranked by it.
 
 Everything here is pure numpy: no solver, no clock.
 """
