@@ -110,6 +110,17 @@ class DesignSettings:
             trajectory is one more candidate); ``None``: ``n_candidates``.
             Measured on the bench instances: 500 found designs as good as 1000
             (docs/numerics.md, "Design") in less time.
+        flat_gain: a design whose waypoints (all vehicles together) add
+            less than this share of what one reading at the predicted puff
+            centre would add to ``log det`` of the information is *flat*: out
+            of reach of the puff, the criterion has no gradient and the NLP
+            stops at its guess (sec461: 3e-4 to ~0 per design against ~5 for
+            one reading at the puff centre, while the wings flew away from it
+            for 120 s). Each vehicle then takes, of its feasible candidates,
+            the one that ends nearest the predicted puff centre, and its
+            waypoints are put on the straight line to that centre at its top
+            speed (not in the thesis; 0 disables). sec461 seed 0: final RMSE
+            6.26e3 -> 1.53e3.
         e_power: exponent p of the E-criterion's Kiefer surrogate (power of 2).
         jit: compile the NLP functions with the system C compiler (CasADi JIT).
             Evaluations get ~10x faster but the one-time build takes 10-30 s
@@ -135,11 +146,14 @@ class DesignSettings:
     n_starts: int | None = None
     n_candidates: int = 1000
     n_candidates_warm: int | None = 500
+    flat_gain: float = 1e-2
     e_power: int = E_POWER
     jit: bool = False
     ipopt_extra: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.flat_gain) and self.flat_gain >= 0.0):
+            raise ValueError(f"flat_gain must be finite and >= 0, got {self.flat_gain!r}")
         check_criterion(self.criterion)
         if not isinstance(self.n_w, int) or self.n_w < 1:
             raise ValueError(f"n_w must be an integer >= 1, got {self.n_w!r}")
@@ -733,13 +747,65 @@ def design_waypoints(
         message = f"IPOPT did not succeed ({', '.join(statuses)}); returning {what}"
         logger.warning("design_waypoints: %s", message)
     val, xs_list, us_list, m_ext = best
+    flat_centre: NDArray[np.float64] | None = None
+    if settings.flat_gain > 0 and all(bool(np.any(f)) for f in feas):
+        gain = float(log_det(m_ext) - log_det(m_base))
+        age = float(times[-1] - theta[5])
+        centre = np.array([[theta[2] + consts.wind_m_s[0] * age,
+                            theta[3] + consts.wind_m_s[1] * age, plo[2], times[-1]]])
+        r_c = weighted_sensitivities(theta, centre, consts, sensor, scale=scale)
+        gain_centre = float(log_det(m_base + r_c.T @ r_c) - log_det(m_base))
+        if gain < settings.flat_gain * gain_centre:
+            # out of reach of the puff: head for its predicted centre instead
+            xs_list, us_list = [], []
+            for i in range(len(vs)):
+                j = _toward_puff(cand_x[i], feas[i], theta, consts, times[-1])
+                xs_list.append(cand_x[i][j])
+                us_list.append(cand_u[i][j])
+            val, m_ext = _evaluate(theta, m_base, xs_list, times, consts, sensor, scale,
+                                   settings.criterion)
+            message = (f"{message}; flat information (gain {gain:.1e}, one reading at the "
+                       f"puff centre {gain_centre:.1e}): toward the puff")
+            flat_centre = centre[0, 0:2]
     waypoints = [np.column_stack([xs[1:, 0:3], times]) for xs in xs_list]
+    if flat_centre is not None:
+        # the waypoints on the straight line to the puff centre at the vehicle's
+        # top speed (a fixed-wing cannot follow them in time: its MPC turns toward
+        # them at the limit, which waypoints along the reachable candidate, a few
+        # metres off its course, never made it do); the candidate's altitudes
+        for i, v in enumerate(vs):
+            p0 = np.asarray(v.state[:2], dtype=float)
+            to_c = flat_centre - p0
+            dist = float(np.linalg.norm(to_c))
+            if dist > 0.0:
+                step = _top_speed(v.spec) * dt * np.arange(1, n + 1)
+                waypoints[i][:, 0:2] = p0 + np.minimum(step, dist)[:, None] * (to_c / dist)
     return DesignResult(
         waypoints=waypoints, states=xs_list, controls=us_list, success=success,
         status=statuses[0] if len(statuses) == 1 else ";".join(statuses), message=message,
         iterations=total_iter, solve_time_s=total_time, objective=float(val),
         log_det=float(log_det(m_ext)), scale=scale, information=m_ext,
     )
+
+
+def _top_speed(spec: VehicleSpec) -> float:
+    """Horizontal top speed [m/s]: a fixed-wing's constant speed, a quadrotor's
+    ``v_max``."""
+    if isinstance(spec, FixedWingSpec):
+        return float(spec.speed_m_s)
+    return float(spec.v_max_m_s)
+
+
+def _toward_puff(xs: NDArray[np.float64], feasible: NDArray[np.bool_],
+                 theta: NDArray[np.float64], consts: PuffConstants, t_end: float) -> int:
+    """Index of the feasible candidate (K, N+1, 6) whose last position is
+    nearest (horizontally) the puff centre predicted at ``t_end``; the
+    candidate's own altitude is kept."""
+    age = t_end - float(theta[5])
+    centre = np.array([theta[2] + consts.wind_m_s[0] * age, theta[3] + consts.wind_m_s[1] * age])
+    d = np.linalg.norm(xs[:, -1, 0:2] - centre, axis=1)
+    d = np.where(feasible, d, np.inf)
+    return int(np.argmin(d))
 
 
 def _design_information(theta: NDArray[np.float64], m_base: NDArray[np.float64],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -193,6 +194,7 @@ def test_solver_failure_returns_feasible_fallback_without_raising() -> None:
     ({"z_bounds_m": (50.0, 5.0)}, "z_bounds_m"),
     ({"hessian": "bfgs"}, "hessian"),
     ({"n_candidates_warm": -1}, "n_candidates_warm"),
+    ({"flat_gain": -1.0}, "flat_gain"),
 ])
 def test_bad_settings_name_the_field(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ValueError, match=field):
@@ -241,3 +243,47 @@ def test_initial_state_heading_just_below_z_min_is_still_solved() -> None:
     assert res.success, res.message
     assert res.waypoints[0][0, 2] == pytest.approx(5.0 - 1.6e-7, abs=1e-9)
     assert np.all(res.waypoints[0][1:, 2] >= 5.0 - 1e-6)
+
+
+def test_fixed_wing_out_of_reach_of_the_puff_turns_toward_it() -> None:
+    # sec461 after the encounter: a wing 1000 m from the puff, flying away from it.
+    # The 12 s design cannot reach the puff, the criterion is flat and the NLP
+    # stops at whichever guess ranks first (in sec461, held courses away from the
+    # puff); with flat_gain the design turns the wing toward the puff at the limit
+    # and puts the waypoints on the line to the puff.
+    consts = PuffConstants(kz_m2_s=0.5, wind_m_s=(2.0, 0.0, 0.0))
+    theta = np.array([1.0e5, 40.0, 0.0, 0.0, 0.0, -200.0])
+    settings = {"x_bounds_m": (-1500.0, 1500.0), "y_bounds_m": (-1500.0, 1500.0),
+                "z_bounds_m": (5.0, 150.0)}
+    # puff centre at t = 60 s: (520, 0); the wing at (-480, 300) heading north-west
+    wing = VehicleDesignInput(spec=FixedWingSpec(),
+                              state=np.array([-480.0, 300.0, 25.0, 2.6, 0.0, 0.0]))
+    past = np.array([[400.0, 0.0, 20.0, 0.0], [450.0, 10.0, 20.0, 10.0]])
+    vals = concentration(theta, past, consts)
+    out = {}
+    for gain in (0.0, 1e-2):
+        res = design_waypoints(theta, past, vals, [wing], t_start_s=60.0, consts=consts,
+                               sensor=SENSOR, settings=DesignSettings(flat_gain=gain, **settings))
+        wp = np.asarray(res.waypoints[0])
+        assert wp.shape == (6, 4) and np.all(np.isfinite(wp))
+        assert np.all(wp[:, 2] >= 5.0 - 1e-6) and np.all(np.abs(wp[:, :2]) <= 1500.0)
+        np.testing.assert_allclose(wp[:, 3], 60.0 + 2.0 * np.arange(1, 7))
+        out[gain] = res
+    bearing = math.atan2(0.0 - 300.0, 520.0 + 480.0)  # toward the puff, ~ -17 deg
+    def turn_toward(res: DesignResult) -> float:
+        phi = np.asarray(res.states[0])[:, 3]
+        err0 = abs(math.remainder(phi[0] - bearing, 2 * math.pi))
+        return err0 - abs(math.remainder(phi[-1] - bearing, 2 * math.pi))
+    assert "flat information" not in out[0.0].message
+    assert "flat information" in out[1e-2].message
+    # the turn toward the puff at the limit: 0.5 uomega_max T^2 = 22 deg over 12 s
+    full = 0.5 * FixedWingSpec().uomega_max_rad_s2 * 12.0**2
+    assert turn_toward(out[1e-2]) > 0.8 * full
+    # and its waypoints lie on the line to the puff centre, at the top speed
+    wp = np.asarray(out[1e-2].waypoints[0])
+    to_c = np.array([544.0 + 480.0, -300.0]) / math.hypot(1024.0, 300.0)  # centre at t = 72 s
+    want = np.array([-480.0, 300.0]) + 36.0 * np.arange(1, 7)[:, None] * to_c
+    np.testing.assert_allclose(wp[:, :2], want, atol=1e-6)
+    np.testing.assert_allclose(wp[:, 2], np.asarray(out[1e-2].states[0])[1:, 2])
+    # flat indeed: the NLP's design adds almost nothing to log det either way
+    assert out[0.0].log_det - out[1e-2].log_det < 1e-2
