@@ -315,8 +315,8 @@ def _dense_start(guard: bool, mpc_over: dict[str, Any], steps: int = 16) -> tupl
         cas[vid] = Cascade(st, mpc_budget_clock=lambda: 0.0)
     opts = PointMassOptions(noise_m_s2=0.0)
     rng = np.random.default_rng(0)
-    plants = {v.id: PointMassPlant(PlantState(0.0, tuple(float(x) for x in v.start),
-                                              (0.0, 0.0, 0.0), 0.0, 0.0),
+    plants = {v.id: PointMassPlant(PlantState(0.0, (float(v.start[0]), float(v.start[1]),
+                                                    float(v.start[2])), (0.0, 0.0, 0.0), 0.0, 0.0),
                                    options=opts, rng=rng) for v in sc.vehicles}
     inbox: dict[str, list[Any]] = {v: [] for v in cas}
     pos: dict[str, dict[float, Any]] = {v: {} for v in cas}

@@ -244,7 +244,7 @@ def _guard_pair_min_distance(pa: np.ndarray, va: np.ndarray, ca: np.ndarray,
             cmds.append(c)
         before = [pl.state.pos for pl in plants]
         for pl, c in zip(plants, cmds, strict=True):
-            pl.step(PlantCommand(vel_enu_m_s=tuple(float(x) for x in c)), 1.0)
+            pl.step(PlantCommand(vel_enu_m_s=(float(c[0]), float(c[1]), float(c[2]))), 1.0)
         after = [pl.state.pos for pl in plants]
         for s in np.linspace(0.0, 1.0, 21):
             d = (1 - s) * (np.subtract(before[0], before[1])) + s * np.subtract(after[0], after[1])
