@@ -60,7 +60,8 @@ from agents.control.mpc import MpcCommand, MpcController, MpcSettings, VehicleVi
 from agents.control.safety import GuardNeighbour, GuardResult, separation_guard
 from agents.control.terms.checkpoints import Checkpoints, advance_penalties
 from agents.design.problem import DesignResult, DesignSettings, VehicleDesignInput, design_waypoints
-from agents.estimation.nllsq import EstimatorSettings, estimate
+from agents.estimation.nllsq import EstimatorSettings
+from agents.estimation.starts import StartSettings, estimate_with_starts
 from agents.model.puff import N_THETA, PuffConstants
 from agents.model.sensor import SensorModel
 from agents.protocol.messages import (
@@ -179,6 +180,7 @@ class CascadeSettings:
     mpc: MpcSettings
     design: DesignSettings
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    starts: StartSettings = field(default_factory=StartSettings)
     checkpoint_set: CheckpointSet = field(
         default_factory=lambda: CheckpointSet(version=0, checkpoints=[]))
     lookahead_steps: int = LOOKAHEAD_STEPS
@@ -547,6 +549,7 @@ class _Teammate:
     state: State | None = None
     waypoints: Waypoints | None = None
     penalties: Penalties | None = None
+    estimate: Estimate | None = None
     heard_s: float = -math.inf
     seqs: dict[str, int] = field(default_factory=dict)
 
@@ -578,6 +581,7 @@ class Cascade:
         self.theta_hat = np.asarray(settings.theta_init, dtype=float)
         self.covariance: FloatArray = np.zeros((N_THETA, N_THETA))
         self.estimate_ok = False
+        self._n_estimates = 0
         self.mode: Mode = "flying"
         self.step_index = -1
         self.done = False
@@ -792,6 +796,8 @@ class Cascade:
                 tm.waypoints = msg
             elif isinstance(msg, Penalties):
                 tm.penalties = msg
+            elif isinstance(msg, Estimate):
+                tm.estimate = msg
 
     def _update_penalties(self, now_s: float, own_pos: FloatArray) -> None:
         if not self._cp_ids:
@@ -826,8 +832,12 @@ class Cascade:
         pts, vals = self.store.arrays()
         t0 = self._timer()
         try:
-            res = estimate(pts, vals, self.theta_hat, consts=st.consts, sensor=st.sensor,
-                           settings=st.estimator)
+            shared = [tm.estimate.theta for _, tm in sorted(self._teammates.items())
+                      if tm.estimate is not None and tm.estimate.ok]
+            res, origin = estimate_with_starts(
+                pts, vals, self.theta_hat, shared, update_index=self._n_estimates,
+                consts=st.consts, sensor=st.sensor, settings=st.estimator, starts=st.starts)
+            self._n_estimates += 1
         except ValueError as exc:
             events.append(Event(now_s, "estimate_failed", str(exc)))
             return self._timer() - t0
@@ -836,6 +846,8 @@ class Cascade:
         if res.converged:
             self.theta_hat = np.asarray(res.theta_hat, dtype=float)
             self.covariance = np.asarray(res.covariance, dtype=float)
+            if origin != "own":
+                events.append(Event(now_s, "estimate_restart", origin))
         else:
             events.append(Event(now_s, "estimate_not_converged", res.status))
         publish.append(Estimate(

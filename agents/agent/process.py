@@ -360,9 +360,7 @@ class AgentProcess:
         self.comm = CommModel.from_scenario(scenario)
         self.filter: CommFilter[TeamMessage] = CommFilter(vehicle_id, self.comm)
         # teammates' estimates only when this cascade uses them as starting points
-        starts = getattr(settings, "starts", None)  # CascadeSettings.starts (StartSettings)
-        self.team_estimates = self.options.team_estimates and bool(
-            getattr(starts, "use_shared", False))
+        self.team_estimates = self.options.team_estimates and settings.starts.use_shared
         self.inbox = _Inbox(vehicle_id, [n for n in CONSUMED_STREAMS
                                          if n != "estimate" or self.team_estimates])
         self._stop = threading.Event()
