@@ -267,6 +267,12 @@ def run_simulation(scenario: Scenario, options: SimulateOptions | None = None) -
         with c.lock:
             c.lock.wait_for(lambda: all(v in c.col.reports for v in live) or
                             time.monotonic() > deadline, timeout=30.0)
+            # an agent leaving at the stop tick drops its liveliness token, and the drop
+            # can overtake that tick on its way here: one that reported was not lost
+            t_end = c.tick.t_s if c.tick is not None else math.inf
+            for v in [v for v, t in c.col.lost.items()
+                      if v in c.col.reports and t >= t_end - 1.5 * scenario.mpc.dt]:
+                del c.col.lost[v]
         sup.wait([s.name for s in table], timeout_s=15.0)
     finally:
         if bar is not None:
