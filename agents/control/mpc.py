@@ -1089,6 +1089,8 @@ class MpcController:
         is_di = np.array([isinstance(m, DoubleIntegrator) for m in prob.models])
         arrival = earliest_arrivals(lo, hi, cp_pos, cpv.radius_m)
         arrival[~is_di] = np.iinfo(np.int64).max // 4
+        # visits at the current instant are the plant's (terms/checkpoints.py fixes b^0)
+        arrival[cpv.now & is_di[:, None]] = 0
         # a visit at step k needs b[v, c, k] to be allowed by the model's bounds
         speed = np.array([float(np.min(m.spec.v_max)) if isinstance(m, DoubleIntegrator)
                           else 1.0 for m in prob.models]) * 0.8
@@ -1390,7 +1392,9 @@ class MpcController:
                 fixed.update(bins)
                 xg[prob.vehicles[v].pos] = pos_opts[v][c]
             if cpv is not None:
-                fixed.update(zip(cpv.visit.ravel().tolist(), [0.0] * cpv.visit.size))
+                # b^0 may be fixed to 1 (a visit now); every other visit starts at 0
+                fixed.update(zip(cpv.visit.ravel().tolist(),
+                                 milp.bounds(cpv.visit)[0].ravel().tolist()))
             if sep is not None and sep.b_dir.size:
                 dirs = _collision_choice(sep, xg, strict=True)
                 if dirs is None:

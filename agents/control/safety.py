@@ -17,8 +17,8 @@ no binaries and that both vehicles of a pair compute alike:
   manoeuvres, the same by both vehicles since it is ordered by id).
 * :func:`add_plane_contracts`: each subsystem vehicle stays in its half-space,
   ``(d_col + margin) / 2`` from the plane at ``samples`` points of every step
-  of its continuous motion (plus the curvature bound between samples); the
-  ``d_col / 2`` part hard, the margin soft. Both vehicles of a pair keep their half, so the pair
+  of its continuous motion (plus the curvature bound between samples), as
+  soft rows by default (:data:`HARD_CONTRACTS`). Both vehicles of a pair keep their half, so the pair
   keeps ``d_col + margin`` whatever else each plans; this is the same contract
   as the :func:`~agents.control.mpc.cooperative_fallback`, now already in the
   MILP, so that the fallback is rarely needed and, when it is, finds the pair
@@ -50,8 +50,15 @@ FloatArray = NDArray[np.float64]
 
 PLANE_TERM = "neighbour_planes"
 
-HARD_CONTRACTS = True
-"""Whether the ``d_col / 2`` part of a plane contract is a hard row."""
+HARD_CONTRACTS = False
+"""Whether the ``d_col / 2`` part of a plane contract is a hard row.
+
+Off: every part is soft, and :func:`separation_guard` (in the cascade, against every
+teammate heard) is what holds ``d_col`` when a plan pays the slack. Hard rows made the
+MILP of a dense start infeasible for every heuristic start, so HiGHS searched with no
+incumbent (measured, patrol_10uav_20cp, 150 s, point mass: agent step CPU p95 590 ms hard,
+110 ms soft; min separation 4.16 m hard, 4.85 m soft; no pair below d_col either way).
+"""
 
 
 def _di(v: VehicleView, dim: int) -> bool:
@@ -150,12 +157,14 @@ def add_plane_contracts(prob: SubsystemProblem,
     points of every step of vehicle ``i``'s continuous double-integrator
     motion.
 
-    The ``d_col / 2`` part is hard: the checkpoint terms (``q3`` times a
-    penalty, ~1e4-1e5 per step) outweigh any slack weight that keeps HiGHS well
-    scaled (measured: plans crossing a soft plane by 18 m). A contract that can
-    no longer be kept makes the MILP infeasible, and the controller falls back
-    to the :func:`~agents.control.mpc.cooperative_fallback`, which minimizes
-    the violation. The margin part is soft, ``weight`` per metre.
+    ``hard`` (default :data:`HARD_CONTRACTS`, off): the ``d_col / 2`` part is a hard
+    row; a contract that can no longer be kept makes the MILP infeasible and the
+    controller falls back to the :func:`~agents.control.mpc.cooperative_fallback`,
+    which minimizes the violation. Soft, it is paid ``weight`` per metre like the
+    margin part; the checkpoint terms (``q3`` times a penalty, ~1e4-1e5 per step)
+    can outweigh that (measured: plans crossing a soft plane by 18 m), so the
+    cascade's :func:`separation_guard` checks every set-point against every
+    teammate heard.
     """
     if not contracts:
         return

@@ -363,9 +363,12 @@ def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes(monkeyp
     # head-on, 6 m apart closing at 16 m/s: the braking manoeuvres overlap, so
     # no trajectory keeps the hard half of the neighbour-plane contract; the
     # trajectory LP proves it (HiGHS agrees: the MILP is infeasible) and the
-    # step goes straight to the separating planes
+    # step goes straight to the separating planes (hard contracts: the safety
+    # module's switch, off by default)
+    from agents.control import safety
     from skyplume.reproduce.patrol import table41_checkpoints, table41_settings
 
+    monkeypatch.setattr(safety, "HARD_CONTRACTS", True)
     st = table41_settings(2, time_limit_s=5.0, lp_time_limit_s=10.0)
     a = quadrotor("a", (20, 20, 10), (8, 0, 0))
     b = quadrotor("b", (26, 20, 10), (-8, 0, 0))
@@ -382,9 +385,7 @@ def test_unkeepable_plane_contracts_skip_highs_for_the_separating_planes(monkeyp
     calm = MpcController(st).step(quadrotor("a", (20, 20, 10)), [quadrotor("b", (25, 25, 10))],
                                   cps)
     assert calm.status in ("optimal", "feasible") and calm.source in ("heuristic", "mip")
-    # soft contracts (the safety module's switch): the MILP is feasible, no shortcut
-    from agents.control import safety
-
+    # soft contracts (the default): the MILP is feasible, no shortcut
     monkeypatch.setattr(safety, "HARD_CONTRACTS", False)
     soft = MpcController(st).step(a, [b], cps)
     assert not soft.reason.startswith("infeasible: plane contracts")
