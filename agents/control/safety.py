@@ -18,8 +18,10 @@ no binaries and that both vehicles of a pair compute alike:
 * :func:`add_plane_contracts`: each subsystem vehicle stays in its half-space,
   ``(d_col + margin) / 2`` from the plane at ``samples`` points of every step
   of its continuous motion (plus the curvature bound between samples), as
-  soft rows by default (:data:`HARD_CONTRACTS`). Both vehicles of a pair keep their half, so the pair
-  keeps ``d_col + margin`` whatever else each plans; this is the same contract
+  soft rows by default (:data:`HARD_CONTRACTS`). When both vehicles of a pair
+  keep their half, the pair keeps ``d_col + margin`` whatever else each plans;
+  when a plan pays the slack, :func:`separation_guard` (applied by the cascade
+  to the set-point) still keeps each vehicle in its half. This is the same contract
   as the :func:`~agents.control.mpc.cooperative_fallback`, now already in the
   MILP, so that the fallback is rarely needed and, when it is, finds the pair
   still separable.
