@@ -1204,18 +1204,10 @@ class MpcController:
         rows: list[tuple[IntArray, FloatArray, float]] = []
         trajs = None
         xfull = np.zeros(prob.milp.num_cols)
-        lp = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
-                              visits, follow, cp_pos,
-                              radius_m=0.0 if cpv is None else cpv.radius_m,
-                              waypoints=[v.waypoint_m if st.q1 > 0 else None for v in team],
-                              waypoint_weight=st.q1 / max(st.q2, 1e-9),
-                              horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
-                              domain=(st.domain_lb_m, st.domain_ub_m),
-                              threads=st.threads, time_limit_s=self._lp_limit_s,
-                              full_vehicles=prob.vehicles, full_milp=prob.milp,
-                              contracts=self._contracts, d_col_m=st.d_col_m,
-                              margin_m=st.collision_margin_m,
-                              contracts_hard=self._contracts_hard)
+        lp = self._team_lp(prob, team, visits, follow, cp_pos,
+                           radius_m=0.0 if cpv is None else cpv.radius_m,
+                           waypoints=[v.waypoint_m if st.q1 > 0 else None for v in team],
+                           waypoint_weight=st.q1 / max(st.q2, 1e-9))
         if lp is None:
             return None, None
         for _ in range(3):
@@ -1266,26 +1258,37 @@ class MpcController:
                            time_limit_s=self._lp_limit_s, threads=st.threads)
         return x, positions
 
+    def _team_lp(self, prob: SubsystemProblem, team: Sequence[VehicleView],
+                 visits: Sequence[tuple[tuple[int, int], ...]], follow: Sequence[int],
+                 cp_pos: FloatArray, *, radius_m: float,
+                 waypoints: Sequence[FloatArray | None] | None = None,
+                 waypoint_weight: float = 2.0) -> _TrajectoryLp | None:
+        """:func:`_trajectories_lp` of this subsystem: its models, states, horizon,
+        domain, floor (the full model's bounds) and neighbour-plane contracts."""
+        st = self.settings
+        return _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
+                                visits, follow, cp_pos, radius_m=radius_m,
+                                waypoints=waypoints, waypoint_weight=waypoint_weight,
+                                horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
+                                domain=(st.domain_lb_m, st.domain_ub_m),
+                                threads=st.threads, time_limit_s=self._lp_limit_s,
+                                full_vehicles=prob.vehicles, full_milp=prob.milp,
+                                contracts=self._contracts, d_col_m=st.d_col_m,
+                                margin_m=st.collision_margin_m,
+                                contracts_hard=self._contracts_hard)
+
     def _contracts_infeasible(self, prob: SubsystemProblem, team: Sequence[VehicleView],
                               cp_pos: FloatArray, is_di: NDArray[np.bool_]) -> bool:
         """True when the trajectory LP without any visit -- every vehicle's
         dynamics, the model's position bounds and the hard half of the
         neighbour-plane contracts, all rows of the subsystem MILP -- is proved
         infeasible: then so is the MILP, and HiGHS need not run."""
-        st = self.settings
         self._probed = True
         if not np.all(is_di):
             return False
         n_v = len(team)
-        lp = _trajectories_lp(prob.models, [np.asarray(v.state, float) for v in team],
-                              [() for _ in range(n_v)], [-1] * n_v, cp_pos, radius_m=0.0,
-                              horizon=prob.horizon, dt_s=prob.dt_s, n_d=prob.n_d,
-                              domain=(st.domain_lb_m, st.domain_ub_m),
-                              threads=st.threads, time_limit_s=self._lp_limit_s,
-                              full_vehicles=prob.vehicles, full_milp=prob.milp,
-                              contracts=self._contracts, d_col_m=st.d_col_m,
-                              margin_m=st.collision_margin_m,
-                              contracts_hard=self._contracts_hard)
+        lp = self._team_lp(prob, team, [() for _ in range(n_v)], [-1] * n_v, cp_pos,
+                           radius_m=0.0)
         if lp is None:
             return False
         return lp.infeasible()
