@@ -145,7 +145,8 @@ class AgentOptions:
         fast_mpc_effort: that effort (:func:`fast_mpc_overrides`): HiGHS
             improves the heuristic's plan until its ``fast_mpc_effort``-th MIP
             limit check; 0 (default): the heuristic's plan is applied as it is
-            and HiGHS runs only when the heuristic has none. On Table 4.1 the
+            and HiGHS does not run (no plan: the previous plan's next move or
+            the separating-planes fallback). On Table 4.1 the
             first two checks come before the root LP and change no plan, so 0
             flies the missions that 2 did at half the MPC's CPU time
             (docs/benchmarks.md, "Fast-mode MPC effort").
@@ -197,18 +198,17 @@ VIEW_TICKS_KEPT = 8
 """Team-view snapshots kept (one per tick) to answer ``as_of_tick`` queries."""
 
 
-FALLBACK_WORK_CHECKS = 8
-"""Fast-mode effort 0: HiGHS limit checks when the heuristic found no plan."""
-
-
 def fast_mpc_overrides(effort: int, *, safety_limit_s: float = 30.0) -> dict[str, Any]:
     """:class:`~agents.control.mpc.MpcSettings` overrides of lockstep mode.
 
     Args:
         effort: HiGHS improves the heuristic's plan until its ``effort``-th
             MIP limit check (a deterministic work limit); 0: the heuristic's
-            plan is applied without HiGHS, which then runs only when the
-            heuristic has no plan (up to :data:`FALLBACK_WORK_CHECKS` checks).
+            plan is applied without HiGHS; without a plan HiGHS does not run
+            either (it found none from scratch at 8 limit checks in a 60 s,
+            10-vehicle patrol, and those runs made the agent step's CPU p95
+            328 ms instead of 67 ms): the previous plan's next move or the
+            separating-planes fallback is applied.
         safety_limit_s: wall-clock limits of HiGHS and of the heuristic's LPs
             [s], a guard against a hung solver only.
 
@@ -220,8 +220,9 @@ def fast_mpc_overrides(effort: int, *, safety_limit_s: float = 30.0) -> dict[str
     out: dict[str, Any] = {"time_limit_s": safety_limit_s, "lp_time_limit_s": safety_limit_s}
     if effort == 0:
         # a constant budget clock leaves the whole time limit "remaining": an
-        # infinite min_improve_s makes the controller apply the start
-        out.update(mip_work_checks=FALLBACK_WORK_CHECKS, min_improve_s=math.inf)
+        # infinite min_improve_s applies the start, an infinite min_search_s
+        # keeps HiGHS from searching without one
+        out.update(min_improve_s=math.inf, min_search_s=math.inf)
     else:
         out["mip_work_checks"] = effort
     return out

@@ -849,7 +849,7 @@ class MpcController:
             if st.heuristic and cpv is not None:
                 start, start_visits = self._heuristic_start(prob, team, checkpoints, cpv, sep,
                                                             t0)
-            elif st.heuristic and len(team) > 1:
+            elif st.heuristic:
                 # no checkpoints: straight to the waypoints (or hover), separated
                 is_di = np.array([isinstance(m, DoubleIntegrator) for m in prob.models])
                 start, _ = self._separate_start(prob, team, None, sep,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents.agent.cascade import Cascade, control_model, settings_from_scenario
-from agents.agent.process import FALLBACK_WORK_CHECKS, fast_mpc_overrides
+from agents.agent.process import fast_mpc_overrides
 from agents.control.mpc import VehicleView
 from agents.control.terms.checkpoints import Checkpoints
 from agents.protocol.scenario import parse_scenario
@@ -23,7 +23,7 @@ def test_effort_maps_to_a_deterministic_work_limit() -> None:
     assert e3 == {"mip_work_checks": 3, "time_limit_s": 20.0, "lp_time_limit_s": 20.0}
     e0 = fast_mpc_overrides(0)
     assert e0["min_improve_s"] == math.inf  # the heuristic's plan is applied as it is
-    assert e0["mip_work_checks"] == FALLBACK_WORK_CHECKS  # HiGHS only without a plan
+    assert e0["min_search_s"] == math.inf  # and HiGHS does not search without one
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="effort"):
             fast_mpc_overrides(bad)  # type: ignore[arg-type]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 import numpy as np
@@ -421,3 +422,16 @@ def test_heuristic_trajectories_keep_the_plane_contracts() -> None:
     loose = free.solve()
     assert loose is not None  # without the rows both head through each other
     assert any(np.any(loose[i]["pos"][1:] @ g < s + 1.0 - 1e-6) for i, g, s in contracts)
+
+
+def test_lone_vehicle_without_checkpoints_gets_a_heuristic_start() -> None:
+    # a lone vehicle with only a waypoint (Table 3.1 with one quadrotor): the
+    # trajectory LP gives the start, so a controller that never lets HiGHS
+    # search without one (fast mode, effort 0) still heads for the waypoint
+    st = MpcSettings(horizon=6, time_limit_s=5.0, min_improve_s=math.inf,
+                     min_search_s=math.inf, lp_time_limit_s=10.0)
+    own = quadrotor("a", (0, 0, 10), waypoint_m=(40, 30, 10))
+    cmd = MpcController(st).step(own, [], None)
+    assert cmd.source == "heuristic" and cmd.status == "feasible"
+    v = np.asarray(cmd.velocity)
+    assert float(v @ np.array([0.8, 0.6, 0.0])) > 0.9 * float(np.linalg.norm(v)) > 0
