@@ -73,6 +73,7 @@ from agents.control.problem import SubsystemProblem
 from agents.control.safety import (
     add_floor,
     add_plane_contracts,
+    contract_rows,
     plane_contracts,
 )
 from agents.control.terms.checkpoints import Checkpoints, CheckpointVars, add_checkpoints
@@ -1098,7 +1099,12 @@ class MpcController:
                                 speed_m_s=speed, dt_s=st.dt_s)
         warm = self._shifted_visits(team, cpv)
         for v, seq in enumerate(warm):
-            if seq and is_di[v] and seq not in options[v]:
+            # the previous plan's visits of a teammate are the plan this vehicle
+            # made for it, not the one it flies: keep only those still inside
+            # the reachable boxes (measured on the 10-vehicle patrol: most of
+            # the infeasible trajectory LPs, 58 % of the steps, were these)
+            if (seq and is_di[v] and seq not in options[v]
+                    and _in_reach(lo[v], hi[v], cp_pos, cpv.radius_m, seq)):
                 options[v].append(seq)
         # separable estimate of J2 along a guessed path
         sep_cost: list[dict[tuple[tuple[int, int], ...], float]] = []
@@ -1654,6 +1660,17 @@ def _known_mates(own: VehicleView, team: Sequence[VehicleView],
     return list(out.values())
 
 
+def _in_reach(lo: FloatArray, hi: FloatArray, cp_pos: FloatArray, radius_m: float,
+              seq: Sequence[tuple[int, int]]) -> bool:
+    """Whether every visit ``(c, k)`` of ``seq`` has checkpoint ``c`` within
+    ``radius_m`` of the reachable box ``[lo[k], hi[k]]`` (the model's bounds)."""
+    for c, k in seq:
+        gap = np.maximum(np.maximum(lo[k] - cp_pos[c], 0.0), cp_pos[c] - hi[k])
+        if float(np.linalg.norm(gap)) > radius_m:
+            return False
+    return True
+
+
 def _follow_ups(visits: Sequence[tuple[tuple[int, int], ...]], p_end: FloatArray,
                 cp_pos: FloatArray, pos0: Sequence[FloatArray]) -> list[int]:
     """Per vehicle the checkpoint to head for after its last planned visit.
@@ -1765,13 +1782,9 @@ def _trajectories_lp(models: Sequence[VehicleModel], states: Sequence[FloatArray
         e2 = m.add_vars((horizon, samples), lb=0.0, ub=0.5 * margin_m, cost=contract_weight)
         e1 = None if contracts_hard else m.add_vars((horizon, samples), lb=0.0,
                                                     cost=contract_weight)
-        for k in range(horizon):
-            for j, t in enumerate(tau):
-                slack = [e2[k, j]] if e1 is None else [e2[k, j], e1[k, j]]
-                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], slack])
-                cof = np.concatenate([gc, t * gc, 0.5 * t * t * gc, np.ones(len(slack))])
-                # a little above the requirement, so the fixed LP is feasible too
-                m.add_row(idx, cof, lb=need + 1e-6)
+        idx, cof = contract_rows(vv, gc, tau, e2 if e1 is None else (e2, e1))
+        # a little above the requirement, so the fixed LP is feasible too
+        m.add_rows(idx, cof, lb=need + 1e-6)
     try:
         return _TrajectoryLp(m, out_vars, full_vehicles, time_limit_s=time_limit_s,
                              threads=threads)

@@ -42,13 +42,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agents.control.dynamics import DoubleIntegrator
+from agents.control.dynamics import DoubleIntegrator, VehicleVars
 from agents.control.problem import SubsystemProblem
 
 if TYPE_CHECKING:
     from agents.control.mpc import VehicleView
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 PLANE_TERM = "neighbour_planes"
 
@@ -188,12 +189,38 @@ def add_plane_contracts(prob: SubsystemProblem,
         if not hard:
             e1 = m.add_vars((n, samples), lb=0.0)
             prob.add_objective(PLANE_TERM, e1, weight)
-        for k in range(n):
-            for j, t in enumerate(tau):
-                extra = [e2[k, j]] if e1 is None else [e2[k, j], e1[k, j]]
-                idx = np.concatenate([vv.pos[k], vv.vel[k], vv.ctrl[k], extra])
-                cof = np.concatenate([g, t * g, 0.5 * t * t * g, np.ones(len(extra))])
-                m.add_row(idx, cof, lb=need + 0.5 * margin_m)
+        idx, cof = contract_rows(vv, g, tau, e2 if e1 is None else (e2, e1))
+        m.add_rows(idx, cof, lb=need + 0.5 * margin_m)
+
+
+def contract_rows(vv: VehicleVars, g: FloatArray, tau: FloatArray,
+                  slack: IntArray | tuple[IntArray, ...]) -> tuple[IntArray, FloatArray]:
+    """Index and coefficient arrays of the rows ``g . p(k dt + t) + slack[k, j]``
+    (``t = tau[j]``, every step ``k`` of ``vv``'s horizon, step-major): the
+    position at time ``t`` into step ``k`` is ``p_k + t v_k + t^2 / 2 u_k``.
+
+    Args:
+        vv: the vehicle's columns (``pos``, ``vel``, ``ctrl``).
+        g: the plane's normal, shape ``(dim,)``.
+        tau: sample times within a step [s], shape ``(S,)``.
+        slack: slack columns of shape ``(N, S)`` (or a tuple of them), each
+            with coefficient 1.
+
+    Returns:
+        ``(idx, cof)`` of shape ``(N * S, 3 dim + len(slack))``.
+    """
+    assert vv.vel is not None
+    slacks = slack if isinstance(slack, tuple) else (slack,)
+    n, dim = vv.ctrl.shape
+    n_s = tau.size
+    rep = lambda a: np.repeat(np.asarray(a)[:n, None, :], n_s, axis=1)  # noqa: E731
+    idx = np.concatenate([rep(vv.pos), rep(vv.vel), rep(vv.ctrl),
+                          np.stack([np.asarray(e) for e in slacks], axis=-1)], axis=-1)
+    t = tau[:, None]
+    per = np.concatenate([np.broadcast_to(g, (n_s, dim)), t * g, 0.5 * t * t * g,
+                          np.ones((n_s, len(slacks)))], axis=-1)
+    cof = np.broadcast_to(per[None], (n, n_s, per.shape[1]))
+    return idx.reshape(n * n_s, -1), cof.reshape(n * n_s, -1)
 
 
 def add_floor(prob: SubsystemProblem, z_min_m: float) -> None:

@@ -435,3 +435,18 @@ def test_lone_vehicle_without_checkpoints_gets_a_heuristic_start() -> None:
     assert cmd.source == "heuristic" and cmd.status == "feasible"
     v = np.asarray(cmd.velocity)
     assert float(v @ np.array([0.8, 0.6, 0.0])) > 0.9 * float(np.linalg.norm(v)) > 0
+
+
+def test_a_visit_outside_the_reachable_box_is_not_a_warm_option() -> None:
+    # a teammate's visit from the previous plan (one step later) is kept as a
+    # candidate only while its checkpoint is within reach at that step
+    from agents.control.mpc import _in_reach
+
+    lo = np.zeros((3, 3))
+    hi = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 5.0], [10.0, 10.0, 10.0]])
+    cps = np.array([[7.0, 0.0, 0.0], [13.0, 10.0, 10.0]])
+    assert _in_reach(lo, hi, cps, 2.5, [(0, 1)])  # 2 m beyond the step-1 box
+    assert not _in_reach(lo, hi, cps, 1.5, [(0, 1)])
+    assert _in_reach(lo, hi, cps, 3.0, [(0, 1), (1, 2)])
+    assert not _in_reach(lo, hi, cps, 2.5, [(0, 1), (1, 2)])  # the second is 3 m out
+    assert _in_reach(lo, hi, cps, 0.0, [])

@@ -23,6 +23,7 @@ from agents.control.safety import (
     add_floor,
     add_plane_contracts,
     approach_allowance,
+    contract_rows,
     engaged,
     near_teammates,
     plane_contracts,
@@ -127,6 +128,28 @@ def test_both_vehicles_compute_the_same_contract_from_opposite_sides() -> None:
     # each keeps its own side: a (the "lo" id) has g . p >= s
     assert float(ga @ a.position_m) > sa
     assert float(gb @ b.position_m) > sb
+
+
+def test_contract_rows_are_the_continuous_motion_at_each_sample() -> None:
+    # row (k, j) is g . (p_k + t v_k + t^2/2 u_k) + slacks, t = tau[j], step-major
+    a = quadrotor("a", (0, 0, 10), (6, 0, 0))
+    prob = SubsystemProblem.build([a.model], [a.state], horizon=3, dt_s=1.0)
+    vv = prob.vehicles[0]
+    e1 = prob.milp.add_vars((3, 2), lb=0.0)
+    e2 = prob.milp.add_vars((3, 2), lb=0.0)
+    g = np.array([0.6, -0.8, 0.0])
+    tau = np.array([0.5, 1.0])
+    idx, cof = contract_rows(vv, g, tau, (e1, e2))
+    assert idx.shape == cof.shape == (6, 11)
+    x = np.random.default_rng(0).normal(size=prob.milp.num_cols)
+    for k in range(3):
+        for j, t in enumerate(tau):
+            r = 2 * k + j
+            p = x[vv.pos[k]] + t * x[vv.vel[k]] + 0.5 * t * t * x[vv.ctrl[k]]
+            assert float(cof[r] @ x[idx[r]]) == pytest.approx(
+                float(g @ p) + x[e1[k, j]] + x[e2[k, j]])
+    one, _ = contract_rows(vv, g, tau, e1)
+    assert one.shape == (6, 10)
 
 
 def test_plane_rows_keep_the_planned_path_in_the_half_space() -> None:
