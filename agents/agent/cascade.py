@@ -329,6 +329,8 @@ class StepActions:
         design_time_s: wall time of the design [s] (None if none ran).
         estimate_time_s: wall time of the estimator [s] (None if none ran).
         mpc_status: the controller's status (or the mode when no MPC ran).
+        mpc_cpu_s, estimate_cpu_s: CPU time of this thread in the MPC step and
+            in the estimator [s] (None when it did not run).
     """
 
     command: VelocitySetpoint
@@ -339,6 +341,8 @@ class StepActions:
     design_time_s: float | None = None
     estimate_time_s: float | None = None
     mpc_status: str = ""
+    mpc_cpu_s: float | None = None
+    estimate_cpu_s: float | None = None
 
 
 # -------------------------------------------------------- measurement store
@@ -561,6 +565,9 @@ class Cascade:
     Args:
         settings: mission settings of this vehicle.
         timer: monotonic clock [s] used only to measure solve times.
+        cpu_timer: CPU clock [s] of the calling thread, used only to measure
+            the MPC's and the estimator's compute (independent of how many
+            processes share the cores).
         mpc_budget_clock: clock the MPC uses to split its compute budget
             (default: ``timer``). A constant clock makes the split independent
             of the machine's speed (``--fast`` determinism); HiGHS still
@@ -570,10 +577,12 @@ class Cascade:
 
     def __init__(self, settings: CascadeSettings, *,
                  timer: Callable[[], float] = time.perf_counter,
+                 cpu_timer: Callable[[], float] = time.thread_time,
                  mpc_budget_clock: Callable[[], float] | None = None,
                  mpc: MpcController | None = None) -> None:
         self.settings = settings
         self._timer = timer
+        self._cpu = cpu_timer
         self.mpc = mpc or MpcController(settings.mpc, clock=mpc_budget_clock or timer)
         self.me = settings.me
         self.model = control_model(self.me)
@@ -682,26 +691,29 @@ class Cascade:
         self._update_team(now_s, inputs.alive, inputs.received, events)
         self._update_penalties(now_s, np.asarray(own.pos_enu_m, float))
 
-        est_time = None
+        est_time = est_cpu = None
         if inputs.measurement is not None:
             self._last_measure_s = now_s
             m = inputs.measurement
             if self.store.add(m):
                 publish.append(m)
                 self._seq["measurement"] = max(self._seq.get("measurement", -1), m.seq)
+            c0 = self._cpu()
             est_time = self._update_estimate(now_s, events, publish)
+            if est_time is not None:
+                est_cpu = self._cpu() - c0
 
         design_time = None
         if (self.settings.waypoints and self.mode == "flying"
                 and self._design_due(now_s)):
             design_time = self._redesign(now_s, x, events, publish)
 
-        mpc_time = None
+        mpc_time = mpc_cpu = None
         status: str = self.mode
         if self.mode == "flying":
-            t0 = self._timer()
+            t0, c0 = self._timer(), self._cpu()
             cmd = self._control(now_s, x)
-            mpc_time = self._timer() - t0
+            mpc_time, mpc_cpu = self._timer() - t0, self._cpu() - c0
             status = cmd.status
             if cmd.status == "fallback":
                 events.append(Event(now_s, "mpc_fallback", cmd.reason))
@@ -721,7 +733,8 @@ class Cascade:
         publish.extend(self._status_messages(now_s, own))
         return StepActions(command=setpoint, publish=publish, events=events, done=self.done,
                            mpc_time_s=mpc_time, design_time_s=design_time,
-                           estimate_time_s=est_time, mpc_status=status)
+                           estimate_time_s=est_time, mpc_status=status,
+                           mpc_cpu_s=mpc_cpu, estimate_cpu_s=est_cpu)
 
     # ------------------------------------------------------------ sub-steps
     def _next_seq(self, stream: str) -> int:

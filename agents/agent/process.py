@@ -375,6 +375,8 @@ class AgentProcess:
         self._mpc_s: list[float] = []
         self._design_s: list[float] = []
         self._estimate_s: list[float] = []
+        self._mpc_cpu_s: list[float] = []
+        self._estimate_cpu_s: list[float] = []
         self._step_s: list[float] = []
         self._step_cpu_s: list[float] = []
         self._tick_cpu_s: list[float] = []
@@ -646,6 +648,10 @@ class AgentProcess:
                 self._design_s.append(actions.design_time_s)
             if actions.estimate_time_s is not None:
                 self._estimate_s.append(actions.estimate_time_s)
+            if actions.mpc_cpu_s is not None:
+                self._mpc_cpu_s.append(actions.mpc_cpu_s)
+            if actions.estimate_cpu_s is not None:
+                self._estimate_cpu_s.append(actions.estimate_cpu_s)
             self._mpc_status[actions.mpc_status] += 1
             self._step_s.append(self._timer() - t_step)
             self._step_cpu_s.append(time.thread_time() - cpu_step)
@@ -673,6 +679,7 @@ class AgentProcess:
             vehicle=self.vid, t_s=now, steps=len(self._step_s), mpc_s=self._mpc_s,
             design_s=self._design_s, estimate_s=self._estimate_s, step_s=self._step_s,
             step_cpu_s=self._step_cpu_s, tick_cpu_s=self._tick_cpu_s,
+            mpc_cpu_s=self._mpc_cpu_s, estimate_cpu_s=self._estimate_cpu_s,
             mpc_status=dict(self._mpc_status), events=dict(self._events),
             n_measurements=len(self.cascade.store),
             theta_hat=tuple(float(x) for x in self.cascade.theta_hat),  # type: ignore[arg-type]

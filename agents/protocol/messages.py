@@ -529,6 +529,8 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
         done: finished by a stop command (else by the end of the mission).
         relayed_measurements: measurements of a third origin merged from
             teammates' history replies (relayed to this agent, multi-hop).
+        mpc_cpu_s: CPU time of the agent thread in every MPC step [s].
+        estimate_cpu_s: CPU time of the agent thread in every estimator update [s].
     """
 
     vehicle: str
@@ -546,6 +548,8 @@ class AgentReport(_Msg, tag="agent_report", frozen=True, kw_only=True):
     done: bool = False
     tick_cpu_s: list[float] = []
     relayed_measurements: int = 0
+    mpc_cpu_s: list[float] = []
+    estimate_cpu_s: list[float] = []
 
 
 Message = (

@@ -15,7 +15,11 @@
   sharing them; the agent thread's CPU time per step (``cpu``) and the whole
   agent process's CPU time per tick (``process_cpu``: zenoh threads decoding
   the teammates' messages included), which do not -- decentralization should
-  keep them flat as the team grows (``cpu_p95_vs_2``: the ratio to 2 vehicles).
+  keep them flat as the team grows (``cpu_p95_vs_2``: the ratio to 2 vehicles);
+  ``mpc_cpu`` and ``estimate_cpu``: the agent thread's CPU time in the MPC
+  steps and in the estimator updates (every ``dt_m``; the estimator fits every
+  reading the agent holds, the team's, so its cost grows with the team and
+  the mission time by design, sec. 3.4.5).
 * ``zenoh``: message rate and latency of ``State`` messages between two peer
   sessions through a router on loopback (registry keys and QoS).
 
@@ -72,6 +76,8 @@ def _run(scenario: Any, plant: str | None) -> dict[str, Any]:
 def _step_row(doc: dict[str, Any], scenario: str) -> dict[str, Any]:
     return {**doc["agent_step"], "cpu": doc["agent_step_cpu"],
             "process_cpu": doc.get("agent_tick_cpu", {}), "mpc": doc["solve_time"]["mpc"],
+            "mpc_cpu": doc.get("agent_mpc_cpu", {}),
+            "estimate_cpu": doc.get("agent_estimate_cpu", {}),
             "scenario": scenario, "load_avg": doc["load_avg"]}
 
 
@@ -186,7 +192,9 @@ def run(*, quick: bool, progress: bool) -> dict[str, Any]:
         steps[str(n)] = _step_row(doc, f"patrol_{n}uav")
         if progress:
             print(f"simulate agent_step {n}: p95 {doc['agent_step']['p95']:.3f} s wall, "
-                  f"{doc['agent_step_cpu']['p95']:.3f} s cpu, load {doc['load_avg'][0]:.1f}",
+                  f"{doc['agent_step_cpu']['p95']:.3f} s cpu (MPC "
+                  f"{doc['agent_mpc_cpu']['p95']:.3f}, estimator "
+                  f"{doc['agent_estimate_cpu']['p95']:.3f}), load {doc['load_avg'][0]:.1f}",
                   flush=True)
     base = steps.get("2", {}).get("cpu", {}).get("p95")
     for row in steps.values():

@@ -278,6 +278,8 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
     step_s = [x for r in col.reports.values() for x in r.step_s]
     step_cpu_s = [x for r in col.reports.values() for x in r.step_cpu_s]
     tick_cpu_s = [x for r in col.reports.values() for x in r.tick_cpu_s]
+    mpc_cpu_s = [x for r in col.reports.values() for x in r.mpc_cpu_s]
+    estimate_cpu_s = [x for r in col.reports.values() for x in r.estimate_cpu_s]
     duration = times[-1] - times[0] if len(times) > 1 else 0.0
     trajectories = {v: [[t, *positions[v][t]] for t in times if t in positions[v]] for v in vids}
     first_visit: dict[str, tuple[float, str]] = {}
@@ -300,6 +302,9 @@ def build_result(scenario: Scenario, col: Collected) -> dict[str, Any]:
         "agent_step": _stats(step_s),
         "agent_step_cpu": _stats(step_cpu_s),
         "agent_tick_cpu": _stats(tick_cpu_s),
+        # the agent thread's CPU time in the MPC steps and in the estimator updates
+        "agent_mpc_cpu": _stats(mpc_cpu_s),
+        "agent_estimate_cpu": _stats(estimate_cpu_s),
         "trajectories": trajectories,
         # lowest z of any vehicle at any tick [m] (below 0: under the ground, which the
         # world's plants do not stop) and per vehicle its largest distance outside the

@@ -115,6 +115,10 @@ def test_seeded_fast_run_is_reproducible(tmp_path: Path) -> None:
     assert r1["wall_s"] < r1["wall_total_s"]
     assert r1["realtime_factor_total"] < r1["realtime_factor"]
     assert r1["agent_tick_cpu"]["n"] == r1["agent_step_cpu"]["n"] == 2 * 8
+    # the phases of a step: an MPC every step, the estimator once >= 6 readings are held
+    assert r1["agent_mpc_cpu"]["n"] == 2 * 8
+    assert 0 < r1["agent_estimate_cpu"]["n"] < 2 * 8
+    assert 0 < r1["agent_mpc_cpu"]["max"] <= r1["agent_step_cpu"]["max"]
     other = run_simulation(sc.model_copy(update={"seed": 8}), _opts(tmp_path / "3"))
     assert other["theta_hat"] != r1["theta_hat"]  # the seed matters
 
