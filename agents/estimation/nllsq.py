@@ -12,7 +12,10 @@ Numerics (see docs/numerics.md, section "Estimator"):
   so a trust-region step is equally meaningful for Q ~ 1e3 kg and z0 ~ 1 m;
 * ``scipy.optimize.least_squares`` (trust-region reflective, bounds) with the
   analytic Jacobian of :func:`agents.model.puff.sensitivities`, warm-started from
-  the previous estimate;
+  the previous estimate; once the prior has faded, in ``w = z0^2`` instead of
+  z0 (C is even in z0, so dC/dz0 = 0 on the ground slows the z0 steps there;
+  the same cost, :func:`agents.model.puff.sensitivity_z0_squared`), redone in
+  z0 if that solve does not converge;
 * bounds (:class:`EstimatorSettings`): ``Q > 0``, ``K_x > 0``, ``z0 >= 0``,
   ``t0 <=`` the earliest time with a positive reading minus a margin (a puff
   released later could not have produced it), release position in a box;
@@ -40,13 +43,21 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from agents.design.information import SCALE_FLOORS, default_scale, information_matrix
-from agents.model.puff import N_THETA, THETA_NAMES, PuffConstants, concentration, sensitivities
+from agents.model.puff import (
+    N_THETA,
+    THETA_NAMES,
+    PuffConstants,
+    concentration,
+    sensitivities,
+    sensitivity_z0_squared,
+)
 from agents.model.sensor import SensorModel
 
 log = logging.getLogger(__name__)
@@ -73,6 +84,9 @@ class EstimatorSettings:
             faded (linearly, from full weight at 0 readings) to exactly zero;
             ``None``: full weight always (proximal damping of sequential updates).
         max_nfev: limit on residual evaluations of the solver.
+        z0_squared: once the prior has faded, solve for ``w = z0^2`` instead
+            of z0 (the same cost; well-conditioned at a release on the
+            ground, where dC/dz0 = 0).
         ftol, xtol, gtol: scipy.optimize.least_squares tolerances (relative).
         rcond: relative eigenvalue cut-off of the covariance pseudo-inverse.
     """
@@ -87,6 +101,7 @@ class EstimatorSettings:
     prior_rel_std: float | None = 0.5
     prior_fade_readings: int | None = 24
     max_nfev: int = 200
+    z0_squared: bool = True
     ftol: float = 1e-12
     xtol: float = 1e-12
     gtol: float = 1e-12
@@ -270,37 +285,77 @@ def estimate(points: ArrayLike, values: ArrayLike, theta_init: ArrayLike, *,
         return fallback(f"earliest positive reading at t = {hi[5] + st.t0_margin_s} s is "
                         f"before t0_min_s = {st.t0_min_s}")
 
-    lo_n, hi_n = lo / scale, hi / scale
+    prior_w = 0.0 if pw == 0.0 or st.prior_rel_std is None else math.sqrt(pw) / st.prior_rel_std
+    # Without the prior the cost depends on z0 only through w = z0^2 (C is even
+    # in z0): solved in w, the steps towards or away from a release on the
+    # ground are not slowed by dC/dz0 = 0 there (measured on the 10-vehicle
+    # patrol: 75-107 iterations, 30-55 ms, became 9-29, 5-13 ms; the same
+    # stationary point). With the prior, whose z0 term is not smooth in w, in
+    # z0; and in z0 again from the warm start if the w solve does not converge
+    # (data from one height leave a Q-z0 valley that the w steps walk along).
+    iterations = 0
+    sol: Any = None
+    for squared in ((True, False) if st.z0_squared and not prior_w else (False,)):
+        try:
+            sol, theta_hat = _solve(p, v, w, th0, scale, lo, hi, prior_w=prior_w,
+                                    squared=squared, consts=consts, st=st)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            if squared:
+                continue
+            return fallback(f"solver error: {exc}")
+        iterations += int(sol.njev or sol.nfev)
+        if sol.status > 0 and np.all(np.isfinite(theta_hat)):
+            break
+    if not np.all(np.isfinite(theta_hat)) or not math.isfinite(float(sol.cost)):
+        return fallback("solver returned a non-finite estimate")
+    converged = bool(sol.status > 0)
+    return _result(theta_hat, p, v, consts, sensor, st, iterations=iterations,
+                   converged=converged, prior=pw, n_pos=n_pos, status=str(sol.message))
+
+
+def _solve(p: NDArray[np.float64], v: NDArray[np.float64], w: NDArray[np.float64],
+           th0: NDArray[np.float64], scale: NDArray[np.float64], lo: NDArray[np.float64],
+           hi: NDArray[np.float64], *, prior_w: float, squared: bool, consts: PuffConstants,
+           st: EstimatorSettings) -> tuple[Any, NDArray[np.float64]]:
+    """One trust-region solve of (3.24) on the normalized parameter, in z0 or
+    (``squared``) in ``w = z0^2``; returns scipy's result and theta."""
+    sc = scale.copy()
+    lo_t, hi_t, t_init = lo.copy(), hi.copy(), th0.copy()
+    if squared:
+        sc[4] = scale[4] ** 2
+        lo_t[4], hi_t[4], t_init[4] = lo[4] ** 2, hi[4] ** 2, th0[4] ** 2
+    lo_n, hi_n = lo_t / sc, hi_t / sc
     # Strictly inside the box: the reflective trust region needs an interior start.
     span = np.where(np.isfinite(hi_n - lo_n), hi_n - lo_n, 1.0)
-    u0 = np.clip(th0 / scale, lo_n + 1e-9 * span, hi_n - 1e-9 * span)
-    prior_w = 0.0 if pw == 0.0 or st.prior_rel_std is None else math.sqrt(pw) / st.prior_rel_std
+    u0 = np.clip(t_init / sc, lo_n + 1e-9 * span, hi_n - 1e-9 * span)
     u_prior = th0 / scale
 
+    def theta_of(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        th = u * sc
+        if squared:
+            th[4] = math.sqrt(max(float(th[4]), 0.0))
+        return th
+
     def residuals(u: NDArray[np.float64]) -> NDArray[np.float64]:
-        r = w * (concentration(u * scale, p, consts) - v)
+        r = w * (concentration(theta_of(u), p, consts) - v)
         if prior_w:
             r = np.concatenate([r, prior_w * (u - u_prior)])
         return np.asarray(r)
 
     def jacobian(u: NDArray[np.float64]) -> NDArray[np.float64]:
-        jac = w[:, None] * sensitivities(u * scale, p, consts) * scale[None, :]
+        th = theta_of(u)
+        sens = sensitivities(th, p, consts)
+        if squared:
+            sens[:, 4] = sensitivity_z0_squared(th, p, consts)
+        jac = w[:, None] * sens * sc[None, :]
         if prior_w:
             jac = np.vstack([jac, prior_w * np.eye(N_THETA)])
         return np.asarray(jac)
 
-    try:
-        sol = least_squares(residuals, u0, jac=jacobian, bounds=(lo_n, hi_n), method="trf",
-                            x_scale=1.0, ftol=st.ftol, xtol=st.xtol, gtol=st.gtol,
-                            max_nfev=st.max_nfev)
-    except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-        return fallback(f"solver error: {exc}")
-    theta_hat = np.asarray(sol.x) * scale
-    if not np.all(np.isfinite(theta_hat)) or not math.isfinite(float(sol.cost)):
-        return fallback("solver returned a non-finite estimate")
-    converged = bool(sol.status > 0)
-    return _result(theta_hat, p, v, consts, sensor, st, iterations=int(sol.njev or sol.nfev),
-                   converged=converged, prior=pw, n_pos=n_pos, status=str(sol.message))
+    sol = least_squares(residuals, u0, jac=jacobian, bounds=(lo_n, hi_n), method="trf",
+                        x_scale=1.0, ftol=st.ftol, xtol=st.xtol, gtol=st.gtol,
+                        max_nfev=st.max_nfev)
+    return sol, theta_of(np.asarray(sol.x, dtype=float))
 
 
 def _result(theta: NDArray[np.float64], p: NDArray[np.float64], v: NDArray[np.float64],

@@ -156,6 +156,36 @@ def sensitivities(
     return np.stack([d_q, d_kx, d_x0, d_y0, d_z0, -d_dt], axis=-1)
 
 
+def sensitivity_z0_squared(
+    theta: ArrayLike, points: ArrayLike, consts: PuffConstants
+) -> NDArray[np.float64]:
+    """dC/dw at each point for ``w = z0^2`` (C is even in z0, a function of w).
+
+    With ``s = 4 K_z dt``, the vertical factor is
+    ``exp(-(z^2 + w) / s) * 2 cosh(2 z sqrt(w) / s)``, whose w-derivative
+    ``exp(-(z^2 + w) / s) (2 / s) (-cosh(u) + (2 z^2 / s) sinh(u) / u)``,
+    ``u = 2 z sqrt(w) / s``, is finite and generally nonzero at ``w = 0``,
+    where ``dC/dz0`` vanishes. Equals ``dC/dz0 / (2 z0)`` for ``z0 > 0``.
+
+    Returns:
+        Array of shape ``points.shape[:-1]`` [(kg/m^3) / m^2]; zero before release.
+    """
+    s = _terms(theta, points, consts)
+    z0 = float(np.asarray(theta, dtype=float).reshape(N_THETA)[4])
+    g1, g2 = s["g1"], s["g2"]
+    z = s["zm"] + z0
+    sz = 4.0 * s["kz"] * s["dt"]
+    u = 2.0 * z * z0 / sz
+    # exp(-(z^2 + w) / s) cosh(u) = (g1 + g2) / 2 and exp(-(z^2 + w) / s) sinh(u) / u
+    # = (g1 - g2) / (2 u), which cancels for small u: there its series instead
+    small = np.abs(u) < 1e-4
+    safe_u = np.where(small, 1.0, u)
+    s_term = np.where(small, np.exp(-(z * z + z0 * z0) / sz) * (1.0 + u * u / 6.0),
+                      0.5 * (g1 - g2) / safe_u)
+    vert = (2.0 / sz) * (-0.5 * (g1 + g2) + (2.0 * z * z / sz) * s_term)
+    return np.asarray(s["base"] * vert)
+
+
 def concentration_casadi(theta: Any, point: Any, consts: PuffConstants) -> Any:
     """Eq. (3.5) on CasADi symbols (SX or MX), differentiable in theta and point.
 

@@ -234,3 +234,51 @@ def test_bad_inputs_raise_value_error(points: np.ndarray, values: np.ndarray,
 def test_bad_settings_raise(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field):
         dataclasses.replace(EstimatorSettings(), **{field: value})
+
+
+@pytest.mark.parametrize("z0_true", [0.0, 4.0])
+def test_solving_in_z0_squared_reaches_the_same_fit_in_fewer_iterations(z0_true: float) -> None:
+    # past the prior (60 readings) the fit runs in w = z0^2: a release on the
+    # ground (where dC/dz0 = 0 slows the z0 steps) and an elevated one
+    theta = THETA.copy()
+    theta[4] = z0_true
+    pts = _puff_points(60, theta, seed=5)
+    v = concentration(theta, pts, CONSTS)
+    if z0_true:
+        v = SENSOR.simulate(v, np.random.default_rng(5))
+    start = theta * np.array([1.1, 1.2, 1.0, 1.0, 1.0, 1.0]) + np.array([0, 0, 3, -2, 2.4, 4])
+    in_z0 = estimate(pts, v, start, consts=CONSTS, sensor=SENSOR,
+                     settings=EstimatorSettings(z0_squared=False))
+    in_w = estimate(pts, v, start, consts=CONSTS, sensor=SENSOR)
+    assert in_z0.converged and in_w.converged
+    assert in_w.prior_weight == 0.0
+    assert in_w.cost <= in_z0.cost * (1 + 1e-9) + 1e-12
+    np.testing.assert_allclose(in_w.theta_hat[[0, 1, 2, 3, 5]],
+                               in_z0.theta_hat[[0, 1, 2, 3, 5]], rtol=1e-5, atol=1e-5)
+    assert in_w.theta_hat[4] == pytest.approx(in_z0.theta_hat[4], abs=1e-3)
+    if z0_true == 0.0:
+        assert in_w.theta_hat[4] < 1e-3  # on the ground
+        assert in_w.iterations <= 0.7 * in_z0.iterations
+
+
+def test_a_z0_squared_solve_that_does_not_converge_is_redone_in_z0() -> None:
+    # readings from one height only: a Q-z0 valley that the w steps walk along
+    # without converging; the fit is redone in z0 from the warm start and converges
+    from agents.design.information import default_scale
+    from agents.estimation.nllsq import _solve
+
+    t = 100.0 + 2.0 * np.arange(40)
+    x = -60.0 + 4.0 * (t - 100.0)
+    pts = np.column_stack([x, np.where(t < 140.0, 10.0, -20.0), np.full(40, 5.0), t])
+    truth = np.array([1000.0, 12.0, 2.0, 5.0, 0.0, 0.0])
+    v = concentration(truth, pts, CONSTS)
+    start = truth * 1.2
+    st = EstimatorSettings()
+    lo, hi = parameter_bounds(pts, v, st)
+    w_sol, _ = _solve(pts, v, 1.0 / SENSOR.weight_sigma(v), start,
+                      default_scale(start, floors=st.scale_floors), lo, hi, prior_w=0.0,
+                      squared=True, consts=CONSTS, st=st)
+    assert w_sol.status == 0  # the evaluation limit
+    r = estimate(pts, v, start, consts=CONSTS, sensor=SENSOR)
+    assert r.converged and r.cost < 1e-6
+    np.testing.assert_allclose(r.theta_hat[[0, 1, 2, 3]], truth[:4], rtol=1e-3)

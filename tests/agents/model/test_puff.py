@@ -15,6 +15,7 @@ from agents.model.puff import (
     casadi_function,
     concentration,
     sensitivities,
+    sensitivity_z0_squared,
     theta_from_mapping,
     theta_to_mapping,
 )
@@ -66,6 +67,33 @@ def test_gradient_matches_central_differences_with_cross_wind() -> None:
     fd = _fd_gradient(theta, pts, consts)
     scale = np.max(np.abs(ana), axis=0)
     np.testing.assert_allclose(ana / scale, fd / scale, atol=1e-6)
+
+
+@pytest.mark.parametrize("z0", [0.0, 1e-3, 0.4, 3.0, 30.0])
+def test_sensitivity_in_z0_squared_matches_differences_and_the_chain_rule(z0: float) -> None:
+    # dC/dw, w = z0^2: central differences in w (one-sided at w = 0), and
+    # dC/dz0 / (2 z0) where z0 > 0; finite at the ground, where dC/dz0 = 0
+    rng = np.random.default_rng(4)
+    theta = THETA.copy()
+    theta[4] = z0
+    pts = _points_near_puff(rng, 40, theta, CONSTS)
+    pts[:5, 2] = [0.0, 0.5, 5.0, 40.0, 80.0]  # heights with a large 2 z z0 / (4 Kz dt)
+    pts[:5, 3] = theta[5] + 1.0
+    ana = sensitivity_z0_squared(theta, pts, CONSTS)
+    assert ana.shape == (40,) and np.all(np.isfinite(ana))
+    w, h = z0 * z0, 1e-6 * max(z0 * z0, 1.0)
+
+    def at(wv: float) -> np.ndarray:
+        th = theta.copy()
+        th[4] = np.sqrt(wv)
+        return concentration(th, pts, CONSTS)
+
+    fd = (at(w + h) - at(w)) / h if w < h else (at(w + h) - at(w - h)) / (2 * h)
+    scale = max(float(np.max(np.abs(ana))), 1e-300)
+    np.testing.assert_allclose(ana / scale, fd / scale, atol=1e-4)
+    if z0 > 0.1:
+        chain = sensitivities(theta, pts, CONSTS)[:, 4] / (2.0 * z0)
+        np.testing.assert_allclose(ana / scale, chain / scale, atol=1e-9)
 
 
 def test_numpy_matches_casadi_value_and_ad_gradient() -> None:
