@@ -1121,11 +1121,17 @@ class MpcController:
                                    u_max_m_s2=float(np.min(model.spec.u_max)))
             else:
                 brake = np.repeat(x0[None, :dim], n + 1, axis=0)
+            wp = veh.waypoint_m if st.q1 > 0 else None
             for seq in options[v]:
                 path = guess_path(brake, seq, cp_pos)
                 pth[seq] = path
                 dsum = np.linalg.norm(path[:, None, :] - cp_pos[None], axis=-1).sum()
                 costs[seq] = st.q2 / n_c * float(dsum)
+                if wp is not None:
+                    # J1 (4.6) along the same path: a visit plan is also paid for
+                    # the detour from the vehicle's waypoint
+                    costs[seq] += st.q1 * float(np.linalg.norm(
+                        path - np.asarray(wp, float)[None, :dim], axis=-1).sum())
             sep_cost.append(costs)
             paths.append(pth)
         # enumerate in a canonical vehicle order (by id) so that every vehicle of

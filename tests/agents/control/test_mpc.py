@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from typing import Any
@@ -450,3 +451,18 @@ def test_a_visit_outside_the_reachable_box_is_not_a_warm_option() -> None:
     assert _in_reach(lo, hi, cps, 3.0, [(0, 1), (1, 2)])
     assert not _in_reach(lo, hi, cps, 2.5, [(0, 1), (1, 2)])  # the second is 3 m out
     assert _in_reach(lo, hi, cps, 0.0, [])
+
+
+def test_heuristic_visit_plans_pay_the_detour_from_the_waypoint() -> None:
+    # two equal checkpoints, the nearer one (west) away from the waypoint: J1
+    # (4.6) along each plan's path makes the heuristic start visit the east one
+    cps = Checkpoints.make([[-18, 0, 10], [22, 0, 10]], [20.0, 20.0])
+    st = MpcSettings(horizon=8, time_limit_s=5.0, min_improve_s=math.inf,
+                     min_search_s=math.inf, lp_time_limit_s=10.0, q1=2.0)
+    own = quadrotor("a", (0, 0, 10), waypoint_m=(80, 0, 10))
+    cmd = MpcController(st).step(own, [], cps)
+    assert cmd.source == "heuristic"
+    assert [c for c, _ in cmd.visits] == [1]
+    without = MpcController(dataclasses.replace(st, q1=0.0)).step(
+        quadrotor("a", (0, 0, 10)), [], cps)
+    assert [c for c, _ in without.visits] == [0]  # the nearer one without a waypoint
