@@ -43,6 +43,7 @@ resume, stop (hover and finish) or return home (fly to the start position).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -55,7 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from agents.agent.bridge import BridgeRole, bridge_goal, bridge_role
 from agents.control.dynamics import DoubleIntegrator, DoubleIntegratorSpec, VehicleModel
-from agents.control.fixed_wing import FixedWing, lead_compensated_setpoint
+from agents.control.fixed_wing import FixedWing, FixedWingSafety, lead_compensated_setpoint
 from agents.control.mpc import MpcCommand, MpcController, MpcSettings, VehicleView
 from agents.control.safety import GuardNeighbour, GuardResult, separation_guard
 from agents.control.terms.checkpoints import Checkpoints, advance_penalties
@@ -430,11 +431,22 @@ class MeasurementStore:
 
 
 # ------------------------------------------------------------------ helpers
-def control_model(info: VehicleInfo) -> VehicleModel:
-    """The MILP model of a team member (double integrator or fixed-wing PWA)."""
+def control_model(info: VehicleInfo, *,
+                  wind_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> VehicleModel:
+    """The MILP model of a team member (double integrator or fixed-wing PWA).
+
+    A fixed-wing's envelope allows for a drift toward the domain edges of the
+    horizontal wind's speed (the puff model's known wind), at least the
+    default :attr:`FixedWingSafety.drift_m_s`: the PWA model has no wind, the
+    plant drifts with it (docs/numerics.md "Fixed-wing safety envelope").
+    """
     model: object
     if isinstance(info.spec, FixedWingSpec):
-        model = FixedWing(spec=info.spec)
+        base = FixedWingSafety()
+        wind_xy = math.hypot(float(wind_m_s[0]), float(wind_m_s[1]))
+        safety = (dataclasses.replace(base, drift_m_s=wind_xy)
+                  if wind_xy > base.drift_m_s else base)
+        model = FixedWing(spec=info.spec, safety=safety)
     else:
         model = DoubleIntegrator(DoubleIntegratorSpec(v_max_m_s=info.spec.v_max_m_s,
                                                       u_max_m_s2=info.spec.u_max_m_s2, dim=3))
@@ -585,7 +597,7 @@ class Cascade:
         self._cpu = cpu_timer
         self.mpc = mpc or MpcController(settings.mpc, clock=mpc_budget_clock or timer)
         self.me = settings.me
-        self.model = control_model(self.me)
+        self.model = control_model(self.me, wind_m_s=settings.consts.wind_m_s)
         self.store = MeasurementStore()
         self.theta_hat = np.asarray(settings.theta_init, dtype=float)
         self.covariance: FloatArray = np.zeros((N_THETA, N_THETA))
@@ -948,7 +960,8 @@ class Cascade:
                 pts = np.asarray(tm.waypoints.points, dtype=float)
                 ahead = np.flatnonzero(pts[:, 3] > now_s + 1e-9)
                 wp = pts[int(ahead[0]) if ahead.size else -1, 0:3]
-            out.append(VehicleView(vid, control_model(info), xs, wp))
+            out.append(VehicleView(vid, control_model(info, wind_m_s=st.consts.wind_m_s),
+                                   xs, wp))
         return out
 
     def _control(self, now_s: float, x: FloatArray) -> MpcCommand:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -378,3 +379,18 @@ def test_velocity_lead_makes_a_lagged_plant_fly_the_planned_velocity() -> None:
     np.testing.assert_allclose(vel, v1, atol=1e-6)
     vel0, v10 = out[0.0]  # without the lead the lag realizes 86 % of the change
     np.testing.assert_allclose(vel0, (1.0 - math.exp(-2.0)) * v10, atol=1e-6)
+
+
+def test_fixed_wing_envelope_allows_for_the_known_wind() -> None:
+    from agents.agent.cascade import control_model
+    from agents.control.fixed_wing import FixedWing, FixedWingSafety
+
+    path = Path(__file__).parents[3] / "scenarios" / "sec461_fixed_wing_pair.json"
+    sc = parse_scenario(path.read_text())
+    info = settings_from_scenario(sc, sc.vehicles[0].id).me
+    default = FixedWingSafety().drift_m_s
+    strong = control_model(info, wind_m_s=(3.0, -4.0, 0.0))
+    weak = control_model(info, wind_m_s=(0.5, 0.0, 0.0))
+    assert isinstance(strong, FixedWing) and isinstance(weak, FixedWing)
+    assert strong.safety is not None and strong.safety.drift_m_s == pytest.approx(5.0)
+    assert weak.safety is not None and weak.safety.drift_m_s == default

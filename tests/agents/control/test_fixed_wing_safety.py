@@ -369,12 +369,15 @@ def _edge_loop(safety: FixedWingSafety, wind: tuple[float, float, float], steps:
     return np.array(traj), status
 
 
-def test_repeated_edge_approaches_in_a_wind_stay_inside() -> None:
-    # 2 m/s wind toward the edge the MPC does not model, 160 s. With the older
+@pytest.mark.parametrize("wind", [2.0, 3.0])
+def test_repeated_edge_approaches_in_a_wind_stay_inside(wind: float) -> None:
+    # wind toward the edge the MPC does not model, 160 s. With the older
     # per-step velocity look-ahead the wing unwound its turn through the heading
-    # at the edge and left the domain on the third approach (x = 713 m at t = 121 s);
-    # the recoverable-turn rows keep it circling inside.
-    tr, status = _edge_loop(FixedWingSafety(), (2.0, 0.0, 0.0), 160)
+    # at the edge and left the domain on the third approach (x = 713 m at t = 121 s,
+    # 2 m/s); the recoverable-turn rows keep it circling inside. 3 m/s is more
+    # than the default drift allowance (the wing reached x = 515 m): the
+    # allowance is then the wind's speed, as the agent's control_model sets it.
+    tr, status = _edge_loop(FixedWingSafety(drift_m_s=max(2.0, wind)), (wind, 0.0, 0.0), 160)
     assert "fallback" not in status
     assert tr[:, 0].max() <= 500.0 and tr[:, 0].min() >= -500.0
     assert np.abs(tr[:, 1]).max() <= 500.0
