@@ -213,9 +213,9 @@ def contract_rows(vv: VehicleVars, g: FloatArray, tau: FloatArray,
     slacks = slack if isinstance(slack, tuple) else (slack,)
     n, dim = vv.ctrl.shape
     n_s = tau.size
-    rep = lambda a: np.repeat(np.asarray(a)[:n, None, :], n_s, axis=1)  # noqa: E731
-    idx = np.concatenate([rep(vv.pos), rep(vv.vel), rep(vv.ctrl),
-                          np.stack([np.asarray(e) for e in slacks], axis=-1)], axis=-1)
+    steps = [np.repeat(np.asarray(c)[:n, None, :], n_s, axis=1)  # steps 0..N-1, per sample
+             for c in (vv.pos, vv.vel, vv.ctrl)]
+    idx = np.concatenate([*steps, np.stack([np.asarray(e) for e in slacks], axis=-1)], axis=-1)
     t = tau[:, None]
     per = np.concatenate([np.broadcast_to(g, (n_s, dim)), t * g, 0.5 * t * t * g,
                           np.ones((n_s, len(slacks)))], axis=-1)
